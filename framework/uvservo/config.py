@@ -1,0 +1,246 @@
+"""Configuration models.
+
+Every component has a frozen pydantic ``<Class>Config`` that forbids unknown
+keys. A pipeline config is a TOML file with one table per component (``name``
+plus that component's parameters) and the ``[scenario]`` and ``[run]`` tables.
+Validation errors name the offending key path and what was expected.
+"""
+
+from __future__ import annotations
+
+import difflib
+import sys
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from uvservo.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "ComponentConfig",
+    "ScenarioConfig",
+    "RunConfig",
+    "ComponentSpec",
+    "PipelineConfig",
+    "COMPONENT_TABLES",
+    "load_config",
+    "parse_config",
+    "apply_overrides",
+    "format_validation_error",
+    "validate_params",
+]
+
+
+class ComponentConfig(BaseModel):
+    """Base of every component's configuration: frozen, unknown keys forbidden."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ScenarioConfig(BaseModel):
+    """Where the target is and where the camera must go.
+
+    The desired camera pose is given in the initial camera frame: rotate by
+    ``rotation_deg`` (scipy ``'xyz'`` Euler angles, degrees) about the camera
+    centre (``pivot = "camera"``) or about the target centroid
+    (``pivot = "target"``), then translate by ``translation_m`` (expressed in
+    the initial camera frame; +z points toward the target).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    translation_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pivot: Literal["camera", "target"] = "camera"
+    points_m: tuple[tuple[float, float, float], ...] | None = Field(
+        default=None,
+        description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set",
+    )
+
+    @field_validator("points_m")
+    @classmethod
+    def _check_points(cls, value):
+        if value is None:
+            return value
+        pts = np.asarray(value, dtype=float)
+        if pts.ndim != 2 or pts.shape[0] < 4:
+            raise ValueError(f"expected at least 4 points of shape (N, 3), got shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("points must be finite")
+        if np.any(pts[:, 2] <= 0):
+            raise ValueError("every point must lie in front of the initial camera (z > 0)")
+        return value
+
+
+class RunConfig(BaseModel):
+    """How the servo loop runs and when it stops."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    max_iterations: int = Field(1000, gt=0)
+    seed: int = 0
+    dt_s: float = Field(1.0, gt=0, description="control period, seconds")
+    tolerance_px: float = Field(
+        0.01, gt=0, description="converged when every image point is within this of its goal"
+    )
+    settle_steps: int = Field(
+        1, ge=1, description="consecutive steps within tolerance needed to declare convergence"
+    )
+    diverge_factor: float = Field(
+        50.0, gt=1, description="diverged when the feature error exceeds this times its initial value"
+    )
+    exploration_step_rad: float = Field(
+        1e-3, gt=0, description="joint displacement of each orthogonal exploratory motion"
+    )
+    record_reference_jacobian: bool = Field(
+        False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
+    )
+    progress: bool = Field(True, description="show progress on a terminal")
+
+
+class ComponentSpec(BaseModel):
+    """One component table: ``name`` plus the component's own parameters."""
+
+    model_config = ConfigDict(frozen=True, extra="allow")
+
+    name: str
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+#: config table -> registry kind
+COMPONENT_TABLES: dict[str, str] = {
+    "robot": "robots",
+    "camera": "cameras",
+    "extractor": "feature_extractors",
+    "feature": "projective_features",
+    "estimator": "jacobian_estimators",
+    "control": "control_laws",
+}
+
+
+class PipelineConfig(BaseModel):
+    """A whole pipeline: one table per component plus scenario and run."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    robot: ComponentSpec
+    camera: ComponentSpec
+    extractor: ComponentSpec
+    feature: ComponentSpec
+    estimator: ComponentSpec
+    control: ComponentSpec
+    scenario: ScenarioConfig = ScenarioConfig()
+    run: RunConfig = RunConfig()
+
+
+def _loc(loc) -> str:
+    return ".".join(str(p) for p in loc)
+
+
+def format_validation_error(err: ValidationError, prefix: str = "", fields=None) -> str:
+    """One line per problem: ``key.path: what was expected (got ...)``."""
+    lines = []
+    for e in err.errors():
+        path = ".".join(p for p in (prefix, _loc(e["loc"])) if p)
+        if e["type"] == "extra_forbidden":
+            key = str(e["loc"][-1]) if e["loc"] else ""
+            msg = f"unknown key '{key}'"
+            if fields:
+                close = difflib.get_close_matches(key, list(fields), n=1)
+                if close:
+                    msg += f"; did you mean '{close[0]}'?"
+                msg += f" Expected one of: {', '.join(sorted(fields))}"
+        elif e["type"] == "missing":
+            msg = "required key is missing"
+        else:
+            msg = f"{e['msg']} (got {e.get('input')!r})"
+        lines.append(f"{path}: {msg}")
+    return "\n".join(lines)
+
+
+def validate_params(config_cls: type[BaseModel], params: dict[str, Any], where: str) -> BaseModel:
+    """Build ``config_cls(**params)``; raise ConfigError naming ``where.key`` on failure."""
+    try:
+        return config_cls(**params)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, where, config_cls.model_fields)) from None
+
+
+def parse_config(data: dict[str, Any], source: str = "config") -> PipelineConfig:
+    """Validate a config mapping. Component parameters are checked when built."""
+    try:
+        return PipelineConfig.model_validate(data)
+    except ValidationError as err:
+        lines = []
+        for e in err.errors():
+            loc = e["loc"]
+            # suggest among the keys of the table the bad key sits in
+            table = {"scenario": ScenarioConfig, "run": RunConfig}.get(str(loc[0])) if len(loc) == 2 else None
+            fields = (table or PipelineConfig).model_fields
+            one = ValidationError.from_exception_data(err.title, [_line_error(e)])
+            lines.append(format_validation_error(one, "", fields))
+        raise ConfigError(f"Invalid {source}:\n" + "\n".join(lines)) from None
+
+
+def _line_error(e: dict[str, Any]) -> dict[str, Any]:
+    out = {"type": e["type"], "loc": e["loc"], "input": e.get("input")}
+    if "ctx" in e:
+        out["ctx"] = e["ctx"]
+    return out
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> PipelineConfig:
+    """Read a TOML pipeline config, apply ``dotted.key=value`` overrides, validate."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"Config file '{path}' does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"Config file '{path}' is not valid TOML: {err}") from None
+    data = apply_overrides(data, overrides or [])
+    return parse_config(data, source=f"config '{path}'")
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``--set`` overrides such as ``control.gain=0.3`` or ``scenario.rotation_deg=[0,0,85]``.
+
+    Values are parsed as TOML values; anything that does not parse is a string.
+    """
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set expects dotted.key=value, got '{item}'")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        if any(not p for p in parts):
+            raise ConfigError(f"--set expects dotted.key=value, got '{item}'")
+        node = out
+        for p in parts[:-1]:
+            child = node.get(p)
+            if child is None:
+                child = node[p] = {}
+            elif not isinstance(child, dict):
+                raise ConfigError(f"--set {key}: '{p}' is not a table")
+            else:
+                child = node[p] = dict(child)
+            node = child
+        node[parts[-1]] = _parse_value(value.strip())
+    return out

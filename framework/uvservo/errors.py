@@ -1,0 +1,76 @@
+"""Exceptions raised by uvservo.
+
+Every error says what was wrong and what was expected. Errors that a running
+servo loop can meet carry the run ``status`` they end the run with.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "UvservoError",
+    "ConfigError",
+    "RegistryError",
+    "UnknownComponentError",
+    "ServoFault",
+    "DegenerateGeometryError",
+    "LostFeaturesError",
+    "SingularJacobianError",
+    "UnreachableError",
+    "JointLimitError",
+]
+
+
+class UvservoError(Exception):
+    """Base class of every error raised by uvservo."""
+
+
+class ConfigError(UvservoError, ValueError):
+    """A configuration or parameter is invalid.
+
+    The message names the offending key path and what was expected.
+    """
+
+
+class RegistryError(UvservoError):
+    """A component cannot be found, loaded or accepted by the registry."""
+
+
+class UnknownComponentError(RegistryError, LookupError):
+    """No component of that kind is registered under that name."""
+
+
+class ServoFault(UvservoError):
+    """A fault that stops a servo run; ``status`` is the run status it sets."""
+
+    status: str = "degenerate_geometry"
+
+
+class DegenerateGeometryError(ServoFault, ValueError):
+    """The input does not determine the geometry (too few, duplicate,
+    collinear or non-finite points, coincident cameras, ...)."""
+
+    status = "degenerate_geometry"
+
+
+class LostFeaturesError(ServoFault):
+    """Points needed by a feature are missing from the current view."""
+
+    status = "lost_features"
+
+
+class SingularJacobianError(ServoFault):
+    """A Jacobian estimate is singular or not finite where it must be used."""
+
+    status = "degenerate_geometry"
+
+
+class UnreachableError(ServoFault):
+    """The robot cannot reach a requested pose."""
+
+    status = "unreachable"
+
+
+class JointLimitError(ServoFault):
+    """A command would take the robot beyond its joint limits."""
+
+    status = "joint_limit"

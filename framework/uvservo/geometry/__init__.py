@@ -1,0 +1,1 @@
+"""Projective geometry of two and three views, as pure functions over numpy arrays."""

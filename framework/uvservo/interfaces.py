@@ -1,0 +1,326 @@
+"""The six component interfaces and the data that passes between them.
+
+Array conventions, declared once for the whole library:
+
+- image points ``(N, 2)`` float pixels; a missing point is a row of NaN;
+- joint vectors ``(n,)`` radians, joint velocities ``(n,)`` rad/s;
+- feature vectors ``(M,)``; Jacobians ``(M, n)``;
+- poses are ``(4, 4)`` homogeneous transforms named for their frames:
+  ``T_world_cam`` is the camera's pose in the world frame.
+
+Every component is built from a frozen pydantic config (``Config`` class
+attribute) and keeps it as ``self.config``. Controllers (feature, estimator,
+control law) see only image points and joint angles, never poses.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from uvservo.config import ComponentConfig, validate_params
+from uvservo.errors import ConfigError
+
+__all__ = [
+    "Component",
+    "Scene",
+    "Observation",
+    "ImagePoints",
+    "Robot",
+    "Camera",
+    "FeatureExtractor",
+    "ProjectiveFeature",
+    "JacobianEstimator",
+    "ControlLaw",
+    "INTERFACES",
+]
+
+
+class Component(ABC):
+    """A configurable, swappable part of a pipeline.
+
+    Parameters
+    ----------
+    config : Config, optional
+        The component's validated config; the default config when omitted.
+    **params
+        Alternatively, the config's fields as keywords.
+    """
+
+    #: the component's pydantic config model (frozen, extra="forbid")
+    Config: ClassVar[type[ComponentConfig]] = ComponentConfig
+
+    def __init__(self, config: ComponentConfig | None = None, **params):
+        if config is not None and params:
+            raise ConfigError(f"{type(self).__name__}: pass either a config or keyword parameters, not both")
+        if config is None:
+            config = validate_params(self.Config, params, type(self).__name__)
+        elif not isinstance(config, self.Config):
+            raise ConfigError(
+                f"{type(self).__name__} expects a {self.Config.__name__}, got {type(config).__name__}"
+            )
+        self.config = config
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{k}={v!r}" for k, v in self.config.model_dump().items())
+        return f"{type(self).__name__}({fields})"
+
+
+# ---------------------------------------------------------------- data types
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the camera looks at: target points in the world frame.
+
+    Attributes
+    ----------
+    points_world : (N, 3) array, metres
+    ids : (N,) int array, stable point identifiers
+    """
+
+    points_world: np.ndarray
+    ids: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self):
+        pts = np.asarray(self.points_world, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"Scene.points_world must have shape (N, 3), got {pts.shape}")
+        object.__setattr__(self, "points_world", pts)
+        ids = np.arange(len(pts)) if self.ids is None else np.asarray(self.ids, dtype=int)
+        if ids.shape != (len(pts),):
+            raise ValueError(f"Scene.ids must have shape ({len(pts)},), got {ids.shape}")
+        object.__setattr__(self, "ids", ids)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a camera returns for one robot state.
+
+    Attributes
+    ----------
+    image_size : (width, height) pixels
+    points : (N, 2) array or None
+        Projected points in pixels, NaN where not visible (point cameras).
+    ids : (N,) int array or None
+        Identifiers of ``points``.
+    image : (H, W) or (H, W, 3) uint8 array or None
+        A rendered image (image cameras).
+    """
+
+    image_size: tuple[int, int]
+    points: np.ndarray | None = None
+    ids: np.ndarray | None = None
+    image: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class ImagePoints:
+    """Image points with stable ids, as a feature extractor returns them.
+
+    Attributes
+    ----------
+    xy : (N, 2) float array, pixels; NaN rows where missing
+    ids : (N,) int array
+    missing : (N,) bool array
+    """
+
+    xy: np.ndarray
+    ids: np.ndarray
+    missing: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self):
+        xy = np.asarray(self.xy, dtype=float)
+        if xy.ndim != 2 or xy.shape[1] != 2:
+            raise ValueError(f"ImagePoints.xy must have shape (N, 2), got {xy.shape}")
+        ids = np.asarray(self.ids, dtype=int)
+        if ids.shape != (len(xy),):
+            raise ValueError(f"ImagePoints.ids must have shape ({len(xy)},), got {ids.shape}")
+        missing = ~np.all(np.isfinite(xy), axis=1) if self.missing is None else np.asarray(self.missing, bool)
+        if missing.shape != (len(xy),):
+            raise ValueError(f"ImagePoints.missing must have shape ({len(xy)},), got {missing.shape}")
+        xy = xy.copy()
+        xy[missing] = np.nan
+        object.__setattr__(self, "xy", xy)
+        object.__setattr__(self, "ids", ids)
+        object.__setattr__(self, "missing", missing)
+
+    def aligned(self, ids: np.ndarray) -> np.ndarray:
+        """Points ``(len(ids), 2)`` in the order of ``ids``; NaN for ids not seen."""
+        out = np.full((len(ids), 2), np.nan)
+        index = {int(i): k for k, i in enumerate(self.ids)}
+        for row, i in enumerate(ids):
+            k = index.get(int(i))
+            if k is not None:
+                out[row] = self.xy[k]
+        return out
+
+
+# ---------------------------------------------------------------- interfaces
+
+
+class Robot(Component):
+    """A manipulator commanded in joint velocity."""
+
+    @property
+    @abstractmethod
+    def n_joints(self) -> int:
+        """Number of joints n."""
+
+    @property
+    @abstractmethod
+    def joint_limits(self) -> np.ndarray:
+        """``(n, 2)`` lower and upper joint limits, radians."""
+
+    @property
+    @abstractmethod
+    def q(self) -> np.ndarray:
+        """``(n,)`` current joint positions, radians (a copy)."""
+
+    @property
+    @abstractmethod
+    def q_start(self) -> np.ndarray:
+        """``(n,)`` the configuration a run starts from, radians."""
+
+    @abstractmethod
+    def reset(self, q: np.ndarray) -> None:
+        """Move instantly to joint positions ``q (n,)`` (simulation set-up)."""
+
+    @abstractmethod
+    def apply_velocity(self, qdot: np.ndarray, dt: float) -> None:
+        """Apply joint velocity ``qdot (n,)`` rad/s for ``dt`` seconds."""
+
+    @abstractmethod
+    def camera_pose(self) -> np.ndarray:
+        """``(4, 4)`` true camera pose ``T_world_cam``.
+
+        Simulation ground truth, for the harness and evaluation only: no
+        feature, estimator or control law may read it.
+        """
+
+    @abstractmethod
+    def inverse_kinematics(self, T_world_cam: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
+        """Joint positions ``(n,)`` that put the camera at ``T_world_cam``.
+
+        For the simulation harness only (teaching the desired view). Raises
+        :class:`~uvservo.errors.UnreachableError` when no solution within
+        the joint limits is found.
+        """
+
+    def stop(self) -> None:
+        """Command zero velocity."""
+        self.apply_velocity(np.zeros(self.n_joints), 0.0)
+
+
+class Camera(Component):
+    """Produces an observation of a scene from a camera pose."""
+
+    @property
+    @abstractmethod
+    def image_size(self) -> tuple[int, int]:
+        """``(width, height)`` in pixels."""
+
+    @abstractmethod
+    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+        """Observe ``scene`` from pose ``T_world_cam (4, 4)``."""
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a run; reseed any noise."""
+
+
+class FeatureExtractor(Component):
+    """Turns an observation into image points with stable ids."""
+
+    @abstractmethod
+    def extract(self, observation: Observation) -> ImagePoints:
+        """Image points of ``observation``; missing ones flagged."""
+
+    def reset(self) -> None:
+        """Start a run; forget any tracking state."""
+
+
+class ProjectiveFeature(Component):
+    """Maps (initial, current, desired) point sets to a feature vector ``s (M,)``.
+
+    Point sets are ``(N, 2)`` pixel arrays aligned by point id, NaN rows where
+    a point is missing. A feature owns its scale and sign conventions: it may
+    keep state between calls (e.g. the previous estimate's sign) and is reset
+    by :meth:`start`.
+    """
+
+    @abstractmethod
+    def compute(self, initial: np.ndarray, current: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        """Feature vector ``s (M,)`` of the current view.
+
+        Raises :class:`~uvservo.errors.LostFeaturesError` when points it needs
+        are missing and :class:`~uvservo.errors.DegenerateGeometryError` when
+        they do not determine the feature.
+        """
+
+    def start(self, initial: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        """Begin a run; return the desired feature vector ``s_desired (M,)``.
+
+        The default computes ``s`` for current = desired; features for which
+        that is ill-posed override this.
+        """
+        return self.compute(initial, desired, desired)
+
+
+class JacobianEstimator(Component):
+    """Estimates the feature Jacobian ``J = ds/dq (M, n)`` online from samples."""
+
+    @abstractmethod
+    def reset(self, n_joints: int, n_features: int) -> None:
+        """Start a run: forget all samples and size the estimate."""
+
+    @abstractmethod
+    def update(self, q: np.ndarray, s: np.ndarray) -> None:
+        """Feed one sample: joints ``q (n,)`` and features ``s (M,)``."""
+
+    @abstractmethod
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Estimate ``J (M, n)`` at joints ``q (n,)``.
+
+        Raises :class:`~uvservo.errors.SingularJacobianError` when there is
+        no usable estimate yet.
+        """
+
+    def needs_exploration(self, q: np.ndarray) -> bool:
+        """Whether the estimator asks for orthogonal exploratory motions at ``q``."""
+        return False
+
+    def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
+        """Seed with ``J (M, n)`` measured by exploratory motions at ``(q, s)``."""
+
+
+class ControlLaw(Component):
+    """Computes a joint velocity from the feature error and Jacobians."""
+
+    @abstractmethod
+    def velocity(
+        self,
+        s: np.ndarray,
+        s_desired: np.ndarray,
+        J: np.ndarray,
+        J_desired: np.ndarray | None,
+    ) -> np.ndarray:
+        """Joint velocity ``qdot (n,)`` rad/s for features ``s (M,)``, goal
+        ``s_desired (M,)``, current estimate ``J (M, n)`` and desired
+        Jacobian ``J_desired (M, n)`` (None when unavailable)."""
+
+    def reset(self) -> None:
+        """Start a run."""
+
+
+#: registry kind -> interface
+INTERFACES: dict[str, type[Component]] = {
+    "robots": Robot,
+    "cameras": Camera,
+    "feature_extractors": FeatureExtractor,
+    "projective_features": ProjectiveFeature,
+    "jacobian_estimators": JacobianEstimator,
+    "control_laws": ControlLaw,
+}

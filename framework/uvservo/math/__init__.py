@@ -1,0 +1,1 @@
+"""Pure math over numpy arrays: rigid transforms, kinematics, scenario geometry."""

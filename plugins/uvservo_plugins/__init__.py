@@ -1,0 +1,1 @@
+"""Built-in uvservo components, registered through entry points like any third-party plugin."""
