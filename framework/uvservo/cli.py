@@ -1,0 +1,90 @@
+"""The ``uvservo`` command line.
+
+Exit codes of ``uvservo run``: 0 converged; 1 ran but did not converge (the
+status says why); 2 bad config or usage (the message names the key).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from uvservo.config import load_config
+from uvservo.errors import ConfigError, RegistryError
+from uvservo.registry import KINDS, list_components
+
+__all__ = ["main"]
+
+EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE = 0, 1, 2
+
+
+def _cmd_list(args) -> int:
+    comps = list_components()
+    for kind in KINDS:
+        print(f"{kind}:")
+        for entry in comps[kind]:
+            print(f"  {entry.name:<16} {entry.value:<64} [{entry.distribution}]")
+        if not comps[kind]:
+            print("  (none)")
+    return 0
+
+
+def _fmt(value, unit="", spec=".4g"):
+    return "n/a" if value is None else f"{value:{spec}}{unit}"
+
+
+def _cmd_run(args) -> int:
+    from uvservo.pipeline import Pipeline
+
+    config = load_config(args.config, args.set)
+    pipeline = Pipeline.from_config(config)
+    record = pipeline.run(config.scenario)
+    summary = record.summary()
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        record.save(out)
+    names = ", ".join(f"{role}={pipeline.names[role]}" for role in ("robot", "camera", "feature", "estimator", "control"))
+    print(f"uvservo run {args.config}")
+    print(f"  pipeline        {names}")
+    print(f"  status          {summary['status']}  ({summary['reason']})")
+    print(f"  iterations      {summary['iterations']}  (explorations: {summary['explorations']})")
+    print(f"  feature error   {_fmt(summary['final_feature_error'], spec='.3e')}")
+    print(f"  position error  {_fmt(summary['final_position_error_m'] and summary['final_position_error_m'] * 1e3, ' mm')}")
+    print(f"  rotation error  {_fmt(summary['final_rotation_error_deg'], ' deg')}")
+    print(f"  max retreat     {_fmt(summary['max_retreat_m'], ' m')}")
+    print(f"  points left     {'yes' if summary['points_left_image'] else 'no'}")
+    print(f"  step time       {_fmt(summary['mean_step_time_s'] and summary['mean_step_time_s'] * 1e3, ' ms')} (mean)")
+    if out is not None:
+        print(f"  wrote           {out / 'summary.json'}, {out / 'record.npz'}")
+    return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="uvservo", description="Uncalibrated visual servoing")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_list = sub.add_parser("list", help="list registered components by kind")
+    p_list.set_defaults(func=_cmd_list)
+    p_run = sub.add_parser("run", help="run a pipeline config")
+    p_run.add_argument("config", help="pipeline TOML file")
+    p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key, e.g. control.gain=0.3")
+    p_run.add_argument("--out", metavar="DIR", help="write summary.json and record.npz here")
+    p_run.set_defaults(func=_cmd_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits 2 on usage errors already
+        return int(exc.code or 0)
+    try:
+        return args.func(args)
+    except (ConfigError, RegistryError) as err:
+        print(f"uvservo: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

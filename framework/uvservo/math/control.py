@@ -1,0 +1,56 @@
+"""Control-law math: pseudo-inverses, gains and saturation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uvservo.errors import SingularJacobianError
+
+__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate"]
+
+
+def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max_condition: float = 1e10) -> np.ndarray:
+    """``J^+ e`` for ``J (M, n)``, ``e (M,)``.
+
+    With ``damping = 0`` the Moore-Penrose pseudo-inverse; otherwise the damped
+    (Levenberg-Marquardt) inverse ``(J^T J + damping^2 I)^-1 J^T e``.
+
+    Raises SingularJacobianError when ``J`` is not finite, or (undamped) when
+    its condition number exceeds ``max_condition``.
+    """
+    if not np.all(np.isfinite(J)):
+        raise SingularJacobianError("the Jacobian has non-finite entries")
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    if sv.size == 0 or sv[0] == 0.0:
+        raise SingularJacobianError("the Jacobian is zero")
+    if damping > 0.0:
+        w = sv / (sv**2 + damping**2)
+    else:
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
+        if cond > max_condition:
+            raise SingularJacobianError(
+                f"the Jacobian is singular: condition number {cond:.3g} exceeds {max_condition:.3g} "
+                f"(singular values {np.array2string(sv, precision=3)})"
+            )
+        w = 1.0 / sv
+    return Vt.T @ (w * (U.T @ e))
+
+
+def adaptive_gain(error_norm: float, gain_at_zero: float, gain_at_infinity: float, slope_at_zero: float) -> float:
+    """ViSP's adaptive gain ``(l0 - linf) exp(-l0' x / (l0 - linf)) + linf``.
+
+    High gain near convergence, low gain far from it; ``x`` is the infinity
+    norm of the error.
+    """
+    span = gain_at_zero - gain_at_infinity
+    if span <= 0:
+        return gain_at_zero
+    return float(span * np.exp(-slope_at_zero * error_norm / span) + gain_at_infinity)
+
+
+def saturate(qdot: np.ndarray, max_speed: float) -> np.ndarray:
+    """Scale ``qdot`` uniformly so that no component exceeds ``max_speed`` (keeps its direction)."""
+    peak = float(np.max(np.abs(qdot))) if qdot.size else 0.0
+    if peak > max_speed:
+        return qdot * (max_speed / peak)
+    return qdot

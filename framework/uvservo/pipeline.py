@@ -1,0 +1,295 @@
+"""A pipeline of six components and the simulated servo loop that runs it.
+
+The harness (this module) places the target, teaches the desired view by
+moving the robot there ("teach by showing"), and runs the loop. It reads the
+true camera pose only to render observations and to evaluate; the feature,
+estimator and control law see image points and joint angles alone.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from uvservo.config import COMPONENT_TABLES, PipelineConfig, RunConfig, ScenarioConfig
+from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError, ServoFault, SingularJacobianError
+from uvservo.interfaces import (
+    Camera,
+    ControlLaw,
+    FeatureExtractor,
+    JacobianEstimator,
+    ProjectiveFeature,
+    Robot,
+    Scene,
+)
+from uvservo.math.scenario import desired_camera_transform, target_points
+from uvservo.math.transforms import transform_points
+from uvservo.record import RunRecord
+
+__all__ = ["Pipeline", "Teaching"]
+
+_ROLES: dict[str, type] = {
+    "robot": Robot,
+    "camera": Camera,
+    "extractor": FeatureExtractor,
+    "feature": ProjectiveFeature,
+    "estimator": JacobianEstimator,
+    "control": ControlLaw,
+}
+
+
+class Teaching:
+    """What the harness learned before the loop: desired view and goal."""
+
+    def __init__(self, q_desired, T_world_cam_desired, points_initial, points_desired, s_desired, J_desired):
+        self.q_desired = q_desired
+        self.T_world_cam_desired = T_world_cam_desired
+        self.points_initial = points_initial
+        self.points_desired = points_desired
+        self.s_desired = s_desired
+        self.J_desired = J_desired
+
+
+class Pipeline:
+    """Six components and how to run them.
+
+    Parameters
+    ----------
+    robot, camera, extractor, feature, estimator, control : components
+        Instances of the six interfaces.
+    run : RunConfig, optional
+        Loop settings (iterations, tolerance, seed, ...).
+    names : dict, optional
+        Registry names of the components, for the record.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        camera: Camera,
+        extractor: FeatureExtractor,
+        feature: ProjectiveFeature,
+        estimator: JacobianEstimator,
+        control: ControlLaw,
+        run: RunConfig | None = None,
+        names: dict[str, str] | None = None,
+    ):
+        parts = dict(robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
+        for role, obj in parts.items():
+            if not isinstance(obj, _ROLES[role]):
+                raise ConfigError(
+                    f"Pipeline {role} must be a uvservo.interfaces.{_ROLES[role].__name__}, got {type(obj).__name__}"
+                )
+        self.robot, self.camera, self.extractor = robot, camera, extractor
+        self.feature, self.estimator, self.control = feature, estimator, control
+        self.run_config = run or RunConfig()
+        self.names = names or {role: type(obj).__name__ for role, obj in parts.items()}
+
+    @classmethod
+    def from_config(cls, config: PipelineConfig, registry=None) -> "Pipeline":
+        """Build every component through the registry, validating its parameters."""
+        from uvservo.registry import default_registry
+
+        reg = registry or default_registry()
+        parts = {}
+        for table, kind in COMPONENT_TABLES.items():
+            spec = getattr(config, table)
+            try:
+                parts[table] = reg.make(kind, spec.name, **spec.params)
+            except ConfigError as err:
+                raise ConfigError(f"[{table}] {err}") from None
+        names = {table: getattr(config, table).name for table in COMPONENT_TABLES}
+        return cls(**parts, run=config.run, names=names)
+
+    def resolved_config(self, scenario: ScenarioConfig) -> dict[str, Any]:
+        """Every component's full parameters (defaults included), scenario and run."""
+        out: dict[str, Any] = {}
+        for role in _ROLES:
+            obj = getattr(self, role)
+            out[role] = {"name": self.names.get(role, type(obj).__name__), **obj.config.model_dump(mode="json")}
+        out["scenario"] = scenario.model_dump(mode="json")
+        out["run"] = self.run_config.model_dump(mode="json")
+        return out
+
+    # ------------------------------------------------------------ sensing
+    def _points(self, scene: Scene) -> np.ndarray:
+        obs = self.camera.observe(self.robot.camera_pose(), scene)
+        return self.extractor.extract(obs).aligned(scene.ids)
+
+    def _explore(self, measure: Callable[[], np.ndarray], delta: float, dt: float, feed: bool) -> np.ndarray:
+        """Orthogonal exploratory motions (paper eq. 7-8) about the current q.
+
+        Each joint moves by ``+delta`` and back, through the robot's velocity
+        interface; ``measure()`` gives ``s`` at the current configuration.
+        """
+        robot = self.robot
+        q0 = robot.q
+        s0 = measure()
+        n = robot.n_joints
+        J = np.empty((s0.shape[0], n))
+        lower, upper = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+        for j in range(n):
+            step = np.zeros(n)
+            # explore away from a near joint limit
+            step[j] = delta if q0[j] + delta < upper[j] else -delta
+            robot.apply_velocity(step / dt, dt)
+            s_j = measure()
+            if feed:
+                self.estimator.update(robot.q, s_j)
+            J[:, j] = (s_j - s0) / step[j]
+            robot.apply_velocity(-step / dt, dt)
+        if not np.allclose(robot.q, q0, atol=1e-9):
+            robot.reset(q0)
+        if feed:
+            self.estimator.update(robot.q, s0)
+        return J
+
+    # ------------------------------------------------------------ teaching
+    def teach(self, scenario: ScenarioConfig, scene: Scene, T_world_cam0: np.ndarray) -> Teaching:
+        """Show the robot the goal: solve IK, capture the desired view, measure J_desired."""
+        robot, rc = self.robot, self.run_config
+        q_start = robot.q
+        points_cam0 = transform_points(np.linalg.inv(T_world_cam0), scene.points_world)
+        T_cam0_camd = desired_camera_transform(scenario.rotation_deg, scenario.translation_m, scenario.pivot, points_cam0)
+        T_world_camd = T_world_cam0 @ T_cam0_camd
+        points_initial = self._points(scene)
+        q_desired = robot.inverse_kinematics(T_world_camd, q_start)  # UnreachableError
+        robot.reset(q_desired)
+        points_desired = self._points(scene)
+        for label, pts in (("initial", points_initial), ("desired", points_desired)):
+            lost = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
+            if lost.size:
+                raise LostFeaturesError(f"target points {scene.ids[lost].tolist()} are not visible in the {label} view")
+        s_desired = self.feature.start(points_initial, points_desired)
+        J_desired = self._explore(
+            lambda: self.feature.compute(points_initial, self._points(scene), points_desired),
+            rc.exploration_step_rad,
+            rc.dt_s,
+            feed=False,
+        )
+        robot.reset(q_start)
+        return Teaching(q_desired, T_world_camd, points_initial, points_desired, s_desired, J_desired)
+
+    # ------------------------------------------------------------ the loop
+    def run(self, scenario: ScenarioConfig | None = None, scene: Scene | None = None) -> RunRecord:
+        """Servo from the robot's start configuration to the scenario's goal.
+
+        Faults (lost points, degenerate geometry, a singular Jacobian, a joint
+        limit, an unreachable goal) stop the robot with zero velocity and end
+        the run with the matching status; Ctrl-C ends it as ``interrupted``.
+        """
+        scenario = scenario or ScenarioConfig()
+        rc = self.run_config
+        robot = self.robot
+        record = RunRecord(config=self.resolved_config(scenario))
+        robot.reset(robot.q_start)
+        self.camera.reset(rc.seed)
+        self.extractor.reset()
+        self.control.reset()
+        T_world_cam0 = robot.camera_pose()
+        if scene is None:
+            scene = Scene(transform_points(T_world_cam0, target_points(scenario.points_m)))
+        record.target_world = scene.points_world
+        record.q_start = robot.q
+        try:
+            teaching = self.teach(scenario, scene, T_world_cam0)
+        except ServoFault as fault:
+            robot.stop()
+            record.status, record.reason = fault.status, f"teaching: {fault}"
+            return record
+        record.q_desired = teaching.q_desired
+        record.T_world_cam_desired = teaching.T_world_cam_desired
+        record.points_initial = teaching.points_initial
+        record.points_desired = teaching.points_desired
+        record.s_desired = teaching.s_desired
+        self._loop(scene, teaching, record)
+        return record
+
+    def _loop(self, scene: Scene, teaching: Teaching, record: RunRecord) -> None:
+        rc, robot, feature, estimator = self.run_config, self.robot, self.feature, self.estimator
+        p_i, p_d, s_d, J_d = teaching.points_initial, teaching.points_desired, teaching.s_desired, teaching.J_desired
+        n = robot.n_joints
+        estimator.reset(n, s_d.shape[0])
+        progress = _Progress(rc.max_iterations) if rc.progress and sys.stderr.isatty() else None
+        within = 0
+        e0 = None
+        try:
+            for k in range(rc.max_iterations + 1):
+                t0 = time.perf_counter()
+                q = robot.q
+                points = self._points(scene)
+                record.q.append(q)
+                record.points.append(points)
+                record.T_world_cam.append(robot.camera_pose())
+                s = feature.compute(p_i, points, p_d)
+                if s.shape != s_d.shape or not np.all(np.isfinite(s)):
+                    raise DegenerateGeometryError(
+                        f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
+                    )
+                e = s - s_d
+                record.s.append(s)
+                record.error.append(e)
+                enorm = float(np.linalg.norm(e))
+                e0 = enorm if e0 is None else e0
+                pixel_error = float(np.max(np.linalg.norm(points - p_d, axis=1)))
+                if progress:
+                    progress.show(k, enorm, pixel_error)
+                within = within + 1 if pixel_error <= rc.tolerance_px else 0
+                if within >= rc.settle_steps:
+                    record.status, record.reason = "converged", f"image error {pixel_error:.3g} px <= {rc.tolerance_px} px"
+                    break
+                if enorm > rc.diverge_factor * max(e0, 1e-300):
+                    record.status = "diverged"
+                    record.reason = f"feature error {enorm:.3g} exceeds {rc.diverge_factor} x its initial {e0:.3g}"
+                    break
+                if k == rc.max_iterations:
+                    record.status = "max_iterations"
+                    record.reason = f"not converged after {rc.max_iterations} iterations (image error {pixel_error:.3g} px)"
+                    break
+                estimator.update(q, s)
+                if estimator.needs_exploration(q):
+                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), rc.exploration_step_rad, rc.dt_s, feed=True)
+                    estimator.initialize(q, s, J_r)
+                    record.explorations.append(k)
+                J = estimator.jacobian(q)
+                if rc.record_reference_jacobian:
+                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), rc.exploration_step_rad, rc.dt_s, feed=False)
+                    record.nu.append(float(np.linalg.norm(J_r - J)))
+                qdot = self.control.velocity(s, s_d, J, J_d)
+                if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):
+                    raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
+                robot.apply_velocity(qdot, rc.dt_s)
+                record.qdot.append(qdot)
+                record.iterations += 1
+                record.step_time_s.append(time.perf_counter() - t0)
+        except ServoFault as fault:
+            record.status, record.reason = fault.status, str(fault)
+        except KeyboardInterrupt:
+            record.status, record.reason = "interrupted", "interrupted by the user"
+        finally:
+            robot.stop()
+            if progress:
+                progress.done()
+        # the step that ended the run commanded zero velocity
+        while len(record.qdot) < len(record.q):
+            record.qdot.append(np.zeros(n))
+
+
+class _Progress:
+    def __init__(self, total: int):
+        self.total = total
+        self.last = 0.0
+
+    def show(self, k: int, enorm: float, pixel_error: float) -> None:
+        now = time.monotonic()
+        if now - self.last > 0.2:
+            self.last = now
+            sys.stderr.write(f"\r  step {k}/{self.total}  feature error {enorm:.3e}  image error {pixel_error:.3e} px   ")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        sys.stderr.write("\n")
+        sys.stderr.flush()

@@ -1,0 +1,524 @@
+"""Public conformance kit for uvservo components.
+
+Every registered component passes these checks in uvservo's own test suite;
+a plugin author runs the same suite on theirs::
+
+    from uvservo.testing import check_component
+    check_component("jacobian_estimators", MyEstimator)
+
+or, with one pytest id per (component, check)::
+
+    from uvservo.testing import parametrize_with_checks
+
+    @parametrize_with_checks([("jacobian_estimators", MyEstimator)])
+    def test_conformance(kind, component, check):
+        check(kind, component)
+
+A check takes ``(kind, cls)``, builds the component from its default config
+and raises ``AssertionError`` naming what is wrong.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterable
+
+import numpy as np
+from pydantic import BaseModel
+
+from uvservo.config import ComponentConfig
+from uvservo.errors import ConfigError, JointLimitError, LostFeaturesError, ServoFault, UvservoError
+from uvservo.interfaces import INTERFACES, Component, ImagePoints, Observation, Scene
+from uvservo.math.projection import intrinsic_matrix, project_points
+from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
+from uvservo.math.transforms import euler_xyz_deg, make_transform
+
+__all__ = [
+    "check_component",
+    "component_checks",
+    "parametrize_with_checks",
+    "registered_components",
+    "synthetic_views",
+]
+
+Check = Callable[[str, type], None]
+
+
+def _fail(cls, msg: str):
+    raise AssertionError(f"{cls.__name__}: {msg}")
+
+
+def _build(cls, **params):
+    return cls(**params)
+
+
+# ----------------------------------------------------------------- every kind
+
+
+def check_interface(kind: str, cls) -> None:
+    """The class implements the kind's interface completely."""
+    iface = INTERFACES[kind]
+    if not (isinstance(cls, type) and issubclass(cls, iface)):
+        _fail(cls, f"is not a subclass of uvservo.interfaces.{iface.__name__}")
+    abstract = getattr(cls, "__abstractmethods__", frozenset())
+    if abstract:
+        _fail(cls, f"does not implement {', '.join(sorted(abstract))}")
+
+
+def check_config_model(kind: str, cls) -> None:
+    """``Config`` is a frozen pydantic model that forbids unknown keys."""
+    cfg = getattr(cls, "Config", None)
+    if not (isinstance(cfg, type) and issubclass(cfg, BaseModel)):
+        _fail(cls, "has no pydantic Config model")
+    if cfg.model_config.get("extra") != "forbid":
+        _fail(cls, f"{cfg.__name__} must forbid unknown keys (extra='forbid')")
+    if not cfg.model_config.get("frozen"):
+        _fail(cls, f"{cfg.__name__} must be frozen")
+    if not issubclass(cfg, ComponentConfig):
+        _fail(cls, f"{cfg.__name__} should subclass uvservo.config.ComponentConfig")
+
+
+def check_default_construction(kind: str, cls) -> None:
+    """The component builds from its default config and keeps it."""
+    obj = _build(cls)
+    if not isinstance(getattr(obj, "config", None), cls.Config):
+        _fail(cls, "does not keep its validated config as .config")
+    if obj.config != cls.Config():
+        _fail(cls, "changed its config while constructing")
+
+
+def check_unknown_parameter_rejected(kind: str, cls) -> None:
+    """A misspelt parameter is an error that names it."""
+    try:
+        _build(cls, no_such_parameter_xyz=1)
+    except ConfigError as err:
+        if "no_such_parameter_xyz" not in str(err):
+            _fail(cls, f"the error for an unknown parameter does not name it: {err}")
+        return
+    _fail(cls, "accepted an unknown parameter 'no_such_parameter_xyz'")
+
+
+# ----------------------------------------------------------------- robots
+
+
+def _is_rigid(T) -> bool:
+    T = np.asarray(T)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return False
+    R = T[:3, :3]
+    return np.allclose(R.T @ R, np.eye(3), atol=1e-8) and np.isclose(np.linalg.det(R), 1.0, atol=1e-8) and np.allclose(T[3], [0, 0, 0, 1])
+
+
+def check_robot_state(kind: str, cls) -> None:
+    """Shapes of q and joint limits; the start lies within the limits; q is a copy."""
+    robot = _build(cls)
+    n = robot.n_joints
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        _fail(cls, f"n_joints must be a positive int, got {n!r}")
+    lim = np.asarray(robot.joint_limits)
+    if lim.shape != (n, 2) or not np.all(lim[:, 0] < lim[:, 1]):
+        _fail(cls, f"joint_limits must be (n, 2) with lower < upper, got {lim!r}")
+    q0 = np.asarray(robot.q_start)
+    if q0.shape != (n,) or np.any(q0 < lim[:, 0]) or np.any(q0 > lim[:, 1]):
+        _fail(cls, f"q_start {q0} is not an (n,) vector inside the joint limits")
+    robot.reset(q0)
+    q = robot.q
+    q[...] += 1.0
+    if not np.allclose(robot.q, q0):
+        _fail(cls, ".q must return a copy: mutating it moved the robot")
+
+
+def check_robot_velocity_integration(kind: str, cls) -> None:
+    """``apply_velocity(qdot, dt)`` moves the joints by ``qdot * dt``; zero keeps them."""
+    robot = _build(cls)
+    q0 = np.asarray(robot.q_start, float)
+    robot.reset(q0)
+    n = robot.n_joints
+    qdot = 0.02 * np.linspace(-1.0, 1.0, n) + 0.01
+    robot.apply_velocity(qdot, 0.5)
+    moved = robot.q - q0
+    if not np.allclose(moved, 0.5 * qdot, atol=1e-3 * np.abs(qdot).max()):
+        _fail(cls, f"apply_velocity({qdot}, 0.5) moved the joints by {moved}, expected qdot * dt")
+    before = robot.q
+    robot.stop()
+    if not np.allclose(robot.q, before, atol=1e-9):
+        _fail(cls, "stop() moved the robot")
+
+
+def check_robot_rejects_bad_command(kind: str, cls) -> None:
+    """A NaN or mis-shaped command is a ValueError and does not move the robot."""
+    robot = _build(cls)
+    robot.reset(robot.q_start)
+    n = robot.n_joints
+    q0 = robot.q
+    bad_nan = np.zeros(n)
+    bad_nan[0] = np.nan
+    for bad, what in ((bad_nan, "a NaN command"), (np.zeros(n + 1), f"a command of shape ({n + 1},)")):
+        try:
+            robot.apply_velocity(bad, 0.1)
+        except ValueError:
+            pass
+        else:
+            _fail(cls, f"accepted {what}")
+        if not np.allclose(robot.q, q0):
+            _fail(cls, f"moved on {what}")
+
+
+def check_robot_joint_limit(kind: str, cls) -> None:
+    """A step past a joint limit raises JointLimitError without moving."""
+    robot = _build(cls)
+    robot.reset(robot.q_start)
+    lim = np.asarray(robot.joint_limits)
+    q0 = robot.q
+    qdot = np.zeros(robot.n_joints)
+    qdot[0] = (lim[0, 1] - q0[0]) + 0.1
+    try:
+        robot.apply_velocity(qdot, 1.0)
+    except JointLimitError:
+        pass
+    else:
+        _fail(cls, "moved past its upper joint limit without raising JointLimitError")
+    if not np.allclose(robot.q, q0):
+        _fail(cls, "moved although the command was refused")
+
+
+def check_robot_camera_pose_and_ik(kind: str, cls) -> None:
+    """The camera pose is a rigid transform that follows the joints; IK reaches it back."""
+    robot = _build(cls)
+    q0 = np.asarray(robot.q_start, float)
+    robot.reset(q0)
+    T0 = robot.camera_pose()
+    if not _is_rigid(T0):
+        _fail(cls, f"camera_pose() is not a rigid transform: {T0}")
+    rng = np.random.default_rng(0)
+    q1 = q0 + rng.uniform(-0.05, 0.05, robot.n_joints)
+    robot.reset(q1)
+    T1 = robot.camera_pose()
+    if np.allclose(T0, T1):
+        _fail(cls, "camera_pose() does not change when the joints move")
+    q_ik = robot.inverse_kinematics(T1, q0)
+    robot.reset(q_ik)
+    T2 = robot.camera_pose()
+    if not np.allclose(T1, T2, atol=1e-6):
+        _fail(cls, f"inverse_kinematics does not reach the pose it was given (error {np.abs(T1 - T2).max():.3g})")
+
+
+# ----------------------------------------------------------------- cameras
+
+
+def check_camera_projection(kind: str, cls) -> None:
+    """Points ahead are seen with their ids; points behind are missing; pinhole rays hold."""
+    cam = _build(cls)
+    w, h = cam.image_size
+    if not (w > 0 and h > 0):
+        _fail(cls, f"image_size must be positive, got {(w, h)}")
+    cam.reset(0)
+    pts = np.array([[0.0, 0.0, 1.0], [0.05, -0.03, 1.2], [-0.04, 0.02, 0.9], [0.0, 0.0, -1.0]])
+    obs = cam.observe(np.eye(4), Scene(pts, ids=np.array([7, 3, 5, 9])))
+    if not isinstance(obs, Observation):
+        _fail(cls, f"observe() must return an Observation, got {type(obs).__name__}")
+    if obs.points is None and obs.image is None:
+        _fail(cls, "observe() returned neither points nor an image")
+    if obs.points is not None:
+        P = np.asarray(obs.points)
+        if P.shape != (4, 2) or obs.ids is None or list(obs.ids) != [7, 3, 5, 9]:
+            _fail(cls, f"points must be (N, 2) with the scene's ids, got {P.shape} and {obs.ids}")
+        if not np.all(np.isfinite(P[:3])):
+            _fail(cls, f"points in front of the camera were reported missing: {P[:3]}")
+        if np.any(np.isfinite(P[3])):
+            _fail(cls, f"a point behind the camera was reported at {P[3]}")
+        if np.any(P[:3] < 0) or np.any(P[:3, 0] > w) or np.any(P[:3, 1] > h):
+            _fail(cls, f"visible points lie outside the image: {P[:3]}")
+
+
+def check_camera_deterministic(kind: str, cls) -> None:
+    """The same seed gives the same observation."""
+    cam = _build(cls)
+    scene = Scene(np.array([[0.0, 0.0, 1.0], [0.05, -0.03, 1.2], [-0.04, 0.02, 0.9]]))
+    out = []
+    for _ in range(2):
+        cam.reset(123)
+        obs = cam.observe(np.eye(4), scene)
+        out.append(obs.points if obs.points is not None else obs.image)
+    if not np.array_equal(np.asarray(out[0]), np.asarray(out[1]), equal_nan=True):
+        _fail(cls, "two observations after reset(seed=123) differ")
+
+
+# ----------------------------------------------------------------- extractors
+
+
+def check_extractor_output(kind: str, cls) -> None:
+    """Image points with ids; missing flagged and NaN; an empty observation is a clear error."""
+    ext = _build(cls)
+    ext.reset()
+    points = np.array([[100.0, 200.0], [np.nan, np.nan], [640.5, 480.25]])
+    image = np.zeros((1000, 1000), dtype=np.uint8)
+    obs = Observation(image_size=(1000, 1000), points=points, ids=np.array([4, 5, 6]), image=image)
+    out = ext.extract(obs)
+    if not isinstance(out, ImagePoints):
+        _fail(cls, f"extract() must return ImagePoints, got {type(out).__name__}")
+    if not np.array_equal(np.isnan(out.xy).any(axis=1), out.missing):
+        _fail(cls, "missing points must be exactly the NaN rows")
+    if not set(out.ids.tolist()) <= {4, 5, 6}:
+        _fail(cls, f"returned ids {out.ids} that are not in the observation")
+    try:
+        ext.extract(Observation(image_size=(1000, 1000)))
+    except (ValueError, UvservoError):
+        pass
+    else:
+        _fail(cls, "accepted an observation with neither points nor image")
+
+
+# ----------------------------------------------------------------- features
+
+
+def synthetic_views(motion: float = 1.0, noise_px: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
+    """Three views of the default 6-point target from known cameras.
+
+    Returns ``initial``, ``current``, ``desired`` point sets ``(6, 2)`` and a
+    function-free description of the poses. ``motion`` scales the motion
+    from the initial to the desired camera; the current camera lies between.
+    """
+    K = intrinsic_matrix(800.0, 500.0, 500.0)
+    X = DEFAULT_TARGET_POINTS_M
+    T_d = make_transform(euler_xyz_deg([-10 * motion, 8 * motion, 25 * motion]), np.array([0.06, -0.04, 0.12]) * motion)
+    T_c = make_transform(euler_xyz_deg([-4 * motion, 5 * motion, 10 * motion]), np.array([0.03, -0.01, 0.05]) * motion)
+    rng = np.random.default_rng(seed)
+    views = {}
+    for name, T in (("initial", np.eye(4)), ("current", T_c), ("desired", T_d)):
+        views[name] = project_points(K, T, X) + rng.normal(0.0, noise_px, (len(X), 2)) * (noise_px > 0)
+    views["T_current"], views["T_desired"], views["K"], views["X"] = T_c, T_d, K, X
+    return views
+
+
+def _feature_at(feature, views, T) -> np.ndarray:
+    pts = project_points(views["K"], T, views["X"])
+    return feature.compute(views["initial"], pts, views["desired"])
+
+
+def check_feature_goal(kind: str, cls) -> None:
+    """``start`` gives a finite s_desired; s of the current view has its shape and
+    equals s_desired when the current view is the desired one."""
+    v = synthetic_views()
+    f = _build(cls)
+    s_d = np.asarray(f.start(v["initial"], v["desired"]))
+    if s_d.ndim != 1 or s_d.size == 0 or not np.all(np.isfinite(s_d)):
+        _fail(cls, f"start() must return a finite (M,) vector, got {s_d!r}")
+    s = np.asarray(f.compute(v["initial"], v["current"], v["desired"]))
+    if s.shape != s_d.shape or not np.all(np.isfinite(s)):
+        _fail(cls, f"compute() returned shape {s.shape} (expected {s_d.shape}) or non-finite values")
+    if np.linalg.norm(s - s_d) < 1e-9 * max(1.0, np.linalg.norm(s_d)):
+        _fail(cls, "the current view gives the same features as the desired view")
+    # approach the goal: s must tend to s_desired
+    errors = []
+    for a in (0.9, 0.99, 0.999):
+        T = make_transform(euler_xyz_deg([-10 * a, 8 * a, 25 * a]), np.array([0.06, -0.04, 0.12]) * a)
+        errors.append(np.linalg.norm(_feature_at(f, v, T) - s_d))
+    if not (errors[2] < errors[1] < errors[0]) or errors[2] > 0.05 * np.linalg.norm(s - s_d):
+        _fail(cls, f"s does not approach s_desired as the camera approaches the goal: errors {errors}")
+
+
+def check_feature_continuity(kind: str, cls) -> None:
+    """A small camera motion changes s a little (no jumps of scale or sign)."""
+    v = synthetic_views()
+    f = _build(cls)
+    s_d = f.start(v["initial"], v["desired"])
+    prev = None
+    worst = 0.0
+    for t in np.linspace(0.0, 1.0, 41)[:-1]:
+        T = make_transform(euler_xyz_deg([-10 * t, 8 * t, 25 * t]), np.array([0.06, -0.04, 0.12]) * t)
+        s = _feature_at(f, v, T)
+        if prev is not None:
+            worst = max(worst, np.linalg.norm(s - prev))
+        prev = s
+    span = np.linalg.norm(_feature_at(f, v, np.eye(4)) - s_d)
+    if worst > 0.25 * span:
+        _fail(cls, f"s jumps by {worst:.3g} between neighbouring views (start-to-goal distance {span:.3g})")
+
+
+def check_feature_lost_points(kind: str, cls) -> None:
+    """Missing points are a LostFeaturesError (or a DegenerateGeometryError), never garbage."""
+    v = synthetic_views()
+    f = _build(cls)
+    f.start(v["initial"], v["desired"])
+    current = np.full_like(v["current"], np.nan)
+    try:
+        s = f.compute(v["initial"], current, v["desired"])
+    except (LostFeaturesError, ServoFault):
+        return
+    _fail(cls, f"returned {s!r} for a view where every point is missing")
+
+
+# ----------------------------------------------------------------- estimators
+
+
+def _linear_plant(M: int, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(M, n))
+    b = rng.normal(size=M)
+    return A, b, rng
+
+
+def check_estimator_recovers_linear_map(kind: str, cls) -> None:
+    """From samples of ``s = A q + b`` spanning joint space, J tends to A."""
+    n, M = 6, 12
+    A, b, rng = _linear_plant(M, n, 1)
+    est = _build(cls)
+    est.reset(n, M)
+    q = rng.uniform(-0.2, 0.2, n)
+    s = A @ q + b
+    est.update(q, s)
+    if est.needs_exploration(q):
+        est.initialize(q, s, A + 0.3 * rng.normal(size=A.shape))
+    for _ in range(300):
+        q = q + rng.normal(scale=0.01, size=n)
+        s = A @ q + b
+        est.update(q, s)
+        if est.needs_exploration(q):
+            est.initialize(q, s, A + 0.3 * rng.normal(size=A.shape))
+    J = np.asarray(est.jacobian(q))
+    if J.shape != (M, n):
+        _fail(cls, f"jacobian() must have shape ({M}, {n}), got {J.shape}")
+    err = np.linalg.norm(J - A) / np.linalg.norm(A)
+    if not err < 1e-2:
+        _fail(cls, f"after 300 samples of a linear map the relative Jacobian error is {err:.3g} (expected < 1e-2)")
+
+
+def check_estimator_reset(kind: str, cls) -> None:
+    """reset() forgets: a second, different map is learnt from scratch."""
+    n, M = 6, 8
+    est = _build(cls)
+    for seed in (2, 3):
+        A, b, rng = _linear_plant(M, n, seed)
+        est.reset(n, M)
+        q = np.zeros(n)
+        est.update(q, A @ q + b)
+        if est.needs_exploration(q):
+            est.initialize(q, A @ q + b, A.copy())
+        for _ in range(100):
+            q = q + rng.normal(scale=0.01, size=n)
+            est.update(q, A @ q + b)
+            if est.needs_exploration(q):
+                est.initialize(q, A @ q + b, A.copy())
+        err = np.linalg.norm(est.jacobian(q) - A) / np.linalg.norm(A)
+        if not err < 1e-2:
+            _fail(cls, f"after reset() the estimate of a new map has relative error {err:.3g}")
+
+
+def check_estimator_rejects_bad_shapes(kind: str, cls) -> None:
+    """Mis-shaped samples are a ValueError."""
+    est = _build(cls)
+    est.reset(6, 12)
+    for q, s in ((np.zeros(5), np.zeros(12)), (np.zeros(6), np.zeros(11))):
+        try:
+            est.update(q, s)
+        except ValueError:
+            continue
+        _fail(cls, f"accepted a sample with q {q.shape} and s {s.shape} after reset(6, 12)")
+
+
+# ----------------------------------------------------------------- control laws
+
+
+def check_control_zero_error(kind: str, cls) -> None:
+    """No error, no motion."""
+    law = _build(cls)
+    law.reset()
+    A, b, _ = _linear_plant(12, 6, 4)
+    qdot = np.asarray(law.velocity(b, b.copy(), A, A))
+    if qdot.shape != (6,) or not np.allclose(qdot, 0.0, atol=1e-12):
+        _fail(cls, f"zero error gave velocity {qdot}")
+
+
+def check_control_converges_on_linear_plant(kind: str, cls) -> None:
+    """With the exact Jacobian of a linear plant the error falls to 1e-3 of its start."""
+    law = _build(cls)
+    law.reset()
+    A, b, rng = _linear_plant(12, 6, 5)
+    q_goal = rng.uniform(-0.3, 0.3, 6)
+    s_d = A @ q_goal + b
+    q = np.zeros(6)
+    e0 = np.linalg.norm(A @ q + b - s_d)
+    for _ in range(500):
+        s = A @ q + b
+        qdot = np.asarray(law.velocity(s, s_d, A, A))
+        if qdot.shape != (6,) or not np.all(np.isfinite(qdot)):
+            _fail(cls, f"returned {qdot!r}, expected a finite (6,) vector")
+        q = q + 0.1 * qdot
+    e = np.linalg.norm(A @ q + b - s_d)
+    if not e < 1e-3 * e0:
+        _fail(cls, f"on a linear plant with the exact Jacobian the error went from {e0:.3g} to {e:.3g}")
+
+
+def check_control_rejects_bad_shapes(kind: str, cls) -> None:
+    """Mismatched s, s_desired and J are a ValueError."""
+    law = _build(cls)
+    A, b, _ = _linear_plant(12, 6, 6)
+    try:
+        law.velocity(b, b[:-1], A, A)
+    except ValueError:
+        return
+    _fail(cls, "accepted s and s_desired of different shapes")
+
+
+_COMMON = [check_interface, check_config_model, check_default_construction, check_unknown_parameter_rejected]
+_BY_KIND: dict[str, list[Check]] = {
+    "robots": [
+        check_robot_state,
+        check_robot_velocity_integration,
+        check_robot_rejects_bad_command,
+        check_robot_joint_limit,
+        check_robot_camera_pose_and_ik,
+    ],
+    "cameras": [check_camera_projection, check_camera_deterministic],
+    "feature_extractors": [check_extractor_output],
+    "projective_features": [check_feature_goal, check_feature_continuity, check_feature_lost_points],
+    "jacobian_estimators": [
+        check_estimator_recovers_linear_map,
+        check_estimator_reset,
+        check_estimator_rejects_bad_shapes,
+    ],
+    "control_laws": [
+        check_control_zero_error,
+        check_control_converges_on_linear_plant,
+        check_control_rejects_bad_shapes,
+    ],
+}
+
+
+def component_checks(kind: str) -> list[Check]:
+    """Every check that applies to components of ``kind``."""
+    if kind not in INTERFACES:
+        raise ValueError(f"Unknown component kind '{kind}'. Kinds: {', '.join(INTERFACES)}")
+    return _COMMON + _BY_KIND[kind]
+
+
+def check_component(kind: str, cls: type[Component]) -> None:
+    """Run every check of ``kind`` on ``cls``; the first failure raises AssertionError."""
+    for check in component_checks(kind):
+        check(kind, cls)
+
+
+def registered_components(registry=None) -> list[tuple[str, str, type[Component]]]:
+    """``(kind, name, cls)`` of every registered component (imports them)."""
+    from uvservo.registry import default_registry
+
+    reg = registry or default_registry()
+    return [(kind, name, reg.load(kind, name)) for kind in INTERFACES for name in reg.names(kind)]
+
+
+def parametrize_with_checks(components: Iterable[tuple[str, type]] | None = None):
+    """A ``pytest.mark.parametrize`` over ``(kind, component, check)``.
+
+    ``components`` is an iterable of ``(kind, cls)``; every registered
+    component when omitted. Test ids read ``kind-ClassName-check_name``.
+    """
+    import pytest
+
+    if components is None:
+        components = [(kind, cls) for kind, _name, cls in registered_components()]
+    params, ids = [], []
+    for kind, cls in components:
+        for check in component_checks(kind):
+            params.append((kind, cls, check))
+            ids.append(f"{kind}-{cls.__name__}-{check.__name__}")
+    return pytest.mark.parametrize("kind, component, check", params, ids=ids)

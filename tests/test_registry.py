@@ -1,0 +1,130 @@
+"""The entry-point registry: lazy listing, loading, and its errors."""
+
+import importlib.metadata as md
+import sys
+import types
+
+import pytest
+
+import uvservo
+from uvservo.errors import ConfigError, RegistryError, UnknownComponentError
+from uvservo.registry import KINDS, Registry
+
+
+class _Dist:
+    def __init__(self, name):
+        self.name = name
+
+
+def _ep(name, value, group, dist):
+    ep = md.EntryPoint(name, value, group)
+    # EntryPoint is immutable; attach a distribution the way importlib does
+    object.__setattr__(ep, "dist", _Dist(dist))
+    return ep
+
+
+def _registry(*eps):
+    def source(group):
+        return [ep for ep in eps if ep.group == group]
+
+    return Registry(entry_points=source)
+
+
+def test_every_kind_has_builtins():
+    comps = uvservo.list_components()
+    assert set(comps) == set(KINDS)
+    for kind in KINDS:
+        assert comps[kind], f"no built-in {kind}"
+        for entry in comps[kind]:
+            assert entry.distribution == "uvservo"
+
+
+def test_listing_imports_nothing():
+    # a fake module path that would fail if imported
+    reg = _registry(_ep("ghost", "uvservo_no_such_module_abc:Ghost", "uvservo.robots", "ghost-dist"))
+    assert reg.names("robots") == ["ghost"]
+    assert "uvservo_no_such_module_abc" not in sys.modules
+
+
+def test_unknown_name_suggests_closest_and_lists_available():
+    with pytest.raises(UnknownComponentError) as info:
+        uvservo.make("jacobian_estimators", "brodyen")
+    msg = str(info.value)
+    assert "Unknown jacobian estimator 'brodyen'" in msg
+    assert "Did you mean 'broyden'?" in msg
+    assert "Available: " in msg and "broyden" in msg
+
+
+def test_unknown_kind():
+    with pytest.raises(UnknownComponentError, match="Unknown component kind 'robts'.*Did you mean 'robots'"):
+        Registry().names("robts")
+
+
+def test_duplicate_name_from_two_distributions_names_both():
+    reg = _registry(
+        _ep("pinhole", "a_mod:Cam", "uvservo.cameras", "dist-a"),
+        _ep("pinhole", "b_mod:Cam", "uvservo.cameras", "dist-b"),
+    )
+    with pytest.raises(RegistryError) as info:
+        reg.names("cameras")
+    msg = str(info.value)
+    assert "'pinhole' is registered twice" in msg
+    assert "dist-a" in msg and "dist-b" in msg
+
+
+def test_plugin_import_failure_names_plugin_distribution_and_cause():
+    reg = _registry(_ep("ghost", "uvservo_no_such_module_abc:Ghost", "uvservo.robots", "ghost-dist"))
+    with pytest.raises(RegistryError) as info:
+        reg.load("robots", "ghost")
+    msg = str(info.value)
+    assert "'ghost'" in msg and "ghost-dist" in msg and "ModuleNotFoundError" in msg
+
+
+def test_entry_that_is_not_a_subclass_is_rejected(monkeypatch):
+    mod = types.ModuleType("uvservo_fake_plugin_mod")
+
+    class NotACamera:
+        pass
+
+    mod.NotACamera = NotACamera
+    monkeypatch.setitem(sys.modules, "uvservo_fake_plugin_mod", mod)
+    reg = _registry(_ep("fake", "uvservo_fake_plugin_mod:NotACamera", "uvservo.cameras", "fake-dist"))
+    with pytest.raises(RegistryError, match="not a subclass of uvservo.interfaces.Camera"):
+        reg.load("cameras", "fake")
+
+
+def test_incomplete_implementation_is_rejected(monkeypatch):
+    mod = types.ModuleType("uvservo_fake_plugin_mod2")
+
+    class HalfCamera(uvservo.Camera):
+        @property
+        def image_size(self):
+            return (10, 10)
+
+    mod.HalfCamera = HalfCamera
+    monkeypatch.setitem(sys.modules, "uvservo_fake_plugin_mod2", mod)
+    reg = _registry(_ep("half", "uvservo_fake_plugin_mod2:HalfCamera", "uvservo.cameras", "fake-dist"))
+    with pytest.raises(RegistryError, match="does not implement: observe"):
+        reg.load("cameras", "half")
+
+
+def test_make_validates_parameters():
+    cam = uvservo.make("cameras", "pinhole", focal_length_px=600)
+    assert cam.config.focal_length_px == 600
+    with pytest.raises(ConfigError) as info:
+        uvservo.make("cameras", "pinhole", focal_lenght_px=600)
+    msg = str(info.value)
+    assert "focal_lenght_px" in msg and "did you mean 'focal_length_px'" in msg
+    with pytest.raises(ConfigError, match="focal_length_px"):
+        uvservo.make("cameras", "pinhole", focal_length_px=-1)
+
+
+def test_runtime_registration_uses_the_same_checks():
+    reg = Registry()
+    with pytest.raises(RegistryError, match="not a subclass"):
+        reg.register("cameras", "bad", object)
+    cls = reg.load("cameras", "pinhole")
+    with pytest.raises(RegistryError, match="already registered"):
+        reg.register("cameras", "pinhole", cls)
+    reg.register("cameras", "pinhole-copy", cls)
+    assert "pinhole-copy" in reg.names("cameras")
