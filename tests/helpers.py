@@ -1,0 +1,33 @@
+"""Shared builders for the test suite."""
+
+from __future__ import annotations
+
+import uvservo
+from uvservo import Pipeline, RunConfig
+
+_KINDS = {
+    "robot": "robots",
+    "camera": "cameras",
+    "extractor": "feature_extractors",
+    "feature": "projective_features",
+    "estimator": "jacobian_estimators",
+    "control": "control_laws",
+}
+
+
+def make_pipeline(run=None, control_params=None, **parts):
+    """A pipeline whose parts are registry names or component instances.
+
+    Defaults: free-camera, pinhole, projected, image-points, broyden,
+    proportional(gain=0.2, beta=0.5).
+    """
+    chosen = dict(robot="free-camera", camera="pinhole", extractor="projected", feature="image-points",
+                  estimator="broyden", control="proportional")
+    chosen.update(parts)
+    built = {}
+    for role, value in chosen.items():
+        if isinstance(value, str):
+            params = (control_params or {"gain": 0.2, "beta": 0.5}) if role == "control" else {}
+            value = uvservo.make(_KINDS[role], value, **params)
+        built[role] = value
+    return Pipeline(**built, run=run or RunConfig(progress=False, max_iterations=300))
