@@ -79,9 +79,9 @@ class FailingFeature(uvservo.ProjectiveFeature):
         self.exc = exc
         self.armed = False
 
-    def start(self, initial, desired):
+    def start(self, initial, desired, auxiliary=()):
         self.armed = False
-        return self.inner.start(initial, desired)
+        return self.inner.start(initial, desired, auxiliary)
 
     def compute(self, initial, current, desired):
         if self.armed:

@@ -99,6 +99,14 @@ class RunConfig(BaseModel):
     exploration_step_rad: float = Field(
         1e-3, gt=0, description="joint displacement of each orthogonal exploratory motion"
     )
+    teach_baseline_rad: float = Field(
+        0.05,
+        ge=0,
+        description="joint displacement of the auxiliary teaching views about the desired configuration (0: none)",
+    )
+    explore_on_error_growth: bool = Field(
+        False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
+    )
     record_reference_jacobian: bool = Field(
         False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
     )

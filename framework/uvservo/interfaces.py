@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Sequence
 
 import numpy as np
 
@@ -260,11 +260,14 @@ class ProjectiveFeature(Component):
         they do not determine the feature.
         """
 
-    def start(self, initial: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    def start(self, initial: np.ndarray, desired: np.ndarray, auxiliary: Sequence[np.ndarray] = ()) -> np.ndarray:
         """Begin a run; return the desired feature vector ``s_desired (M,)``.
 
-        The default computes ``s`` for current = desired; features for which
-        that is ill-posed override this.
+        ``auxiliary`` holds further views ``(N, 2)`` of the target taken
+        during teaching by exploratory motions about the desired
+        configuration; features that need a third view to fix a projective
+        frame use them. The default computes ``s`` for current = desired;
+        features for which that is ill-posed override this.
         """
         return self.compute(initial, desired, desired)
 

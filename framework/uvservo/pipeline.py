@@ -147,6 +147,24 @@ class Pipeline:
             self.estimator.update(robot.q, s0)
         return J
 
+    def _auxiliary_views(self, scene: Scene, baseline: float) -> list[np.ndarray]:
+        """Views after moving each joint by ``baseline`` from the current q (and back)."""
+        robot = self.robot
+        if baseline <= 0:
+            return []
+        q0 = robot.q
+        upper = robot.joint_limits[:, 1]
+        views = []
+        for j in range(robot.n_joints):
+            step = np.zeros(robot.n_joints)
+            step[j] = baseline if q0[j] + baseline < upper[j] else -baseline
+            robot.reset(q0 + step)
+            pts = self._points(scene)
+            if np.all(np.isfinite(pts)):
+                views.append(pts)
+        robot.reset(q0)
+        return views
+
     # ------------------------------------------------------------ teaching
     def teach(self, scenario: ScenarioConfig, scene: Scene, T_world_cam0: np.ndarray) -> Teaching:
         """Show the robot the goal: solve IK, capture the desired view, measure J_desired."""
@@ -163,7 +181,8 @@ class Pipeline:
             lost = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
             if lost.size:
                 raise LostFeaturesError(f"target points {scene.ids[lost].tolist()} are not visible in the {label} view")
-        s_desired = self.feature.start(points_initial, points_desired)
+        auxiliary = self._auxiliary_views(scene, rc.teach_baseline_rad)
+        s_desired = self.feature.start(points_initial, points_desired, auxiliary)
         J_desired = self._explore(
             lambda: self.feature.compute(points_initial, self._points(scene), points_desired),
             rc.exploration_step_rad,
@@ -216,6 +235,7 @@ class Pipeline:
         progress = _Progress(rc.max_iterations) if rc.progress and sys.stderr.isatty() else None
         within = 0
         e0 = None
+        previous = np.inf
         try:
             for k in range(rc.max_iterations + 1):
                 t0 = time.perf_counter()
@@ -250,7 +270,9 @@ class Pipeline:
                     record.reason = f"not converged after {rc.max_iterations} iterations (image error {pixel_error:.3g} px)"
                     break
                 estimator.update(q, s)
-                if estimator.needs_exploration(q):
+                grew = rc.explore_on_error_growth and k > 0 and enorm > previous
+                previous = enorm
+                if grew or estimator.needs_exploration(q):
                     J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), rc.exploration_step_rad, rc.dt_s, feed=True)
                     estimator.initialize(q, s, J_r)
                     record.explorations.append(k)
