@@ -99,6 +99,9 @@ class RunConfig(BaseModel):
     exploration_step_rad: float = Field(
         1e-3, gt=0, description="joint displacement of each orthogonal exploratory motion"
     )
+    exploration: Literal["central", "forward"] = Field(
+        "central", description="finite differences of the exploratory motions: forward (eq. 8) or central"
+    )
     teach_baseline_rad: float = Field(
         0.05,
         ge=0,

@@ -119,28 +119,40 @@ class Pipeline:
         obs = self.camera.observe(self.robot.camera_pose(), scene)
         return self.extractor.extract(obs).aligned(scene.ids)
 
-    def _explore(self, measure: Callable[[], np.ndarray], delta: float, dt: float, feed: bool) -> np.ndarray:
+    def _explore(self, measure: Callable[[], np.ndarray], feed: bool) -> np.ndarray:
         """Orthogonal exploratory motions (paper eq. 7-8) about the current q.
 
-        Each joint moves by ``+delta`` and back, through the robot's velocity
-        interface; ``measure()`` gives ``s`` at the current configuration.
+        Each joint moves by ``run.exploration_step_rad`` and back (forward
+        differences, eq. 8) or to both sides (central differences), through
+        the robot's velocity interface; ``measure()`` gives ``s`` at the
+        current configuration. Joints near an upper limit explore downward.
         """
-        robot = self.robot
+        robot, rc = self.robot, self.run_config
+        delta, dt = rc.exploration_step_rad, rc.dt_s
         q0 = robot.q
         s0 = measure()
         n = robot.n_joints
         J = np.empty((s0.shape[0], n))
-        lower, upper = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+        upper = robot.joint_limits[:, 1]
+        lower = robot.joint_limits[:, 0]
+        central = rc.exploration == "central"
         for j in range(n):
             step = np.zeros(n)
-            # explore away from a near joint limit
             step[j] = delta if q0[j] + delta < upper[j] else -delta
             robot.apply_velocity(step / dt, dt)
-            s_j = measure()
+            s_plus = measure()
             if feed:
-                self.estimator.update(robot.q, s_j)
-            J[:, j] = (s_j - s0) / step[j]
-            robot.apply_velocity(-step / dt, dt)
+                self.estimator.update(robot.q, s_plus)
+            if central and q0[j] - abs(step[j]) > lower[j]:
+                robot.apply_velocity(-2.0 * step / dt, dt)
+                s_minus = measure()
+                if feed:
+                    self.estimator.update(robot.q, s_minus)
+                J[:, j] = (s_plus - s_minus) / (2.0 * step[j])
+                robot.apply_velocity(step / dt, dt)
+            else:
+                J[:, j] = (s_plus - s0) / step[j]
+                robot.apply_velocity(-step / dt, dt)
         if not np.allclose(robot.q, q0, atol=1e-9):
             robot.reset(q0)
         if feed:
@@ -183,12 +195,7 @@ class Pipeline:
                 raise LostFeaturesError(f"target points {scene.ids[lost].tolist()} are not visible in the {label} view")
         auxiliary = self._auxiliary_views(scene, rc.teach_baseline_rad)
         s_desired = self.feature.start(points_initial, points_desired, auxiliary)
-        J_desired = self._explore(
-            lambda: self.feature.compute(points_initial, self._points(scene), points_desired),
-            rc.exploration_step_rad,
-            rc.dt_s,
-            feed=False,
-        )
+        J_desired = self._explore(lambda: self.feature.compute(points_initial, self._points(scene), points_desired), feed=False)
         robot.reset(q_start)
         return Teaching(q_desired, T_world_camd, points_initial, points_desired, s_desired, J_desired)
 
@@ -273,12 +280,12 @@ class Pipeline:
                 grew = rc.explore_on_error_growth and k > 0 and enorm > previous
                 previous = enorm
                 if grew or estimator.needs_exploration(q):
-                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), rc.exploration_step_rad, rc.dt_s, feed=True)
+                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), feed=True)
                     estimator.initialize(q, s, J_r)
                     record.explorations.append(k)
                 J = estimator.jacobian(q)
                 if rc.record_reference_jacobian:
-                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), rc.exploration_step_rad, rc.dt_s, feed=False)
+                    J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), feed=False)
                     record.nu.append(float(np.linalg.norm(J_r - J)))
                 qdot = self.control.velocity(s, s_d, J, J_d)
                 if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):

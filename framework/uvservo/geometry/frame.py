@@ -1,0 +1,166 @@
+"""A fixed projective frame for servoing with few points.
+
+Six points in two views do not determine their epipolar geometry, so the
+trifocal tensor of (initial, desired, desired) cannot be had from the two
+goal images alone, and the six-point solver degenerates whenever the current
+view approaches the initial or the desired one. With a third view taken
+during teaching, the six-point solver fixes a projective frame once: the six
+scene points and the cameras of the initial and desired views, up to a 3D
+projectivity. Every later view's camera is then *resected* from the points
+(linear, and well-posed whatever the current view is), and any multi-view
+quantity of (initial, current, desired) follows from cameras.
+
+Camera signs follow cheirality: the points are oriented to lie in front of
+the initial camera, and every camera is signed to see them in front. A
+quantity built from cameras then has a definite sign along any path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uvservo.errors import DegenerateGeometryError
+
+from ._checks import as_points
+from .normalization import hartley_normalization
+from .reconstruction import resect_camera, triangulate_points
+from .sixpoint import six_point_cameras
+
+__all__ = ["ProjectiveFrame", "projective_frame", "reprojection_errors"]
+
+
+def reprojection_errors(P: np.ndarray, X: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Pixel distances ``(N,)`` between ``x (N, 2)`` and the projections of ``X (N, 4)`` by ``P (3, 4)``."""
+    h = X @ P.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.linalg.norm(h[:, :2] / h[:, 2:3] - x, axis=1)
+
+
+def _cheiral(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    return P if float(np.sum(X @ P[2])) >= 0 else -P
+
+
+@dataclass(frozen=True, eq=False)
+class ProjectiveFrame:
+    """Scene points and the fixed cameras, in one projective frame.
+
+    Attributes
+    ----------
+    points : (N, 4) homogeneous scene points, in front of every real camera
+    initial, desired : (3, 4) cameras of the initial and desired views
+    rms_px : RMS reprojection error over the teaching views, pixels
+    """
+
+    points: np.ndarray
+    initial: np.ndarray
+    desired: np.ndarray
+    rms_px: float
+
+    def __post_init__(self):
+        # resection in the hot path: the normalization of the desired view,
+        # fixed once (current views stay in the same pixel range)
+        _, H = hartley_normalization(self.desired_points)
+        object.__setattr__(self, "_H", H)
+        object.__setattr__(self, "_Hinv", np.linalg.inv(H))
+
+    desired_points: np.ndarray = None  # type: ignore[assignment]
+
+    def camera(self, x: np.ndarray, visible: np.ndarray | None = None) -> np.ndarray:
+        """Resect the camera ``(3, 4)`` of a view ``x (N, 2)`` (rows ``visible`` only).
+
+        Unit Frobenius norm, signed by cheirality. Raises
+        DegenerateGeometryError when the points do not determine it.
+        """
+        X = self.points if visible is None else self.points[visible]
+        if visible is not None:
+            x = x[visible]
+        H = self._H
+        u = x[:, 0] * H[0, 0] + H[0, 2]
+        v = x[:, 1] * H[1, 1] + H[1, 2]
+        n = X.shape[0]
+        A = np.zeros((2 * n, 12))
+        A[0::2, 0:4] = X
+        A[0::2, 8:12] = -u[:, None] * X
+        A[1::2, 4:8] = X
+        A[1::2, 8:12] = -v[:, None] * X
+        _, sv, Vt = np.linalg.svd(A)
+        if not sv[10] > 1e-10 * sv[0]:
+            raise DegenerateGeometryError(
+                f"the current view does not determine its camera (resection s11/s1 = {sv[10] / sv[0]:.2e})"
+            )
+        P = self._Hinv @ Vt[11].reshape(3, 4)
+        P /= np.linalg.norm(P)
+        return P if float(np.sum(X @ P[2])) >= 0 else -P
+
+
+def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> ProjectiveFrame:
+    """Fix a projective frame from the initial, desired and auxiliary views.
+
+    For each auxiliary view the six-point solver runs on (initial,
+    auxiliary, desired) over the first six points; each of its (up to three)
+    solutions is triangulated and scored by how well every view is resected
+    from it. The best is refined by alternating resection and triangulation
+    over all views (a projective bundle adjustment that averages pixel noise
+    over the views).
+
+    Parameters
+    ----------
+    initial, desired : (N, 2) pixels, N >= 6
+    auxiliary : sequence of (N, 2), at least one further view
+    iterations : alternations of the refinement
+
+    Raises
+    ------
+    DegenerateGeometryError
+        No auxiliary view, too few points, or no view triple that the
+        six-point solver accepts.
+    """
+    x_i = as_points(initial, "initial", 6)
+    x_d = as_points(desired, "desired", 6)
+    n = len(x_i)
+    if len(x_d) != n:
+        raise DegenerateGeometryError(f"initial and desired views must have the same points; got {n} and {len(x_d)}")
+    aux = [as_points(a, f"auxiliary[{k}]", 6) for k, a in enumerate(auxiliary)]
+    for k, a in enumerate(aux):
+        if len(a) != n:
+            raise DegenerateGeometryError(f"auxiliary[{k}] has {len(a)} points, expected {n}")
+    if not aux:
+        raise DegenerateGeometryError(
+            "a projective frame from six points needs a third view, and no auxiliary teaching view was "
+            "given (set run.teach_baseline_rad > 0)"
+        )
+    views = [x_i, x_d] + aux
+    best = None
+    reasons = []
+    for k, a in enumerate(aux):
+        try:
+            solutions = six_point_cameras(x_i[:6], a[:6], x_d[:6])
+        except DegenerateGeometryError as err:
+            reasons.append(f"auxiliary[{k}]: {err}")
+            continue
+        for cams in solutions:
+            try:
+                X = triangulate_points(list(cams), [x_i, a, x_d])
+                score = sum(float(np.sum(reprojection_errors(resect_camera(X, v), X, v) ** 2)) for v in views)
+            except DegenerateGeometryError as err:
+                reasons.append(f"auxiliary[{k}]: {err}")
+                continue
+            if best is None or score < best[0]:
+                best = (score, X)
+    if best is None:
+        raise DegenerateGeometryError("no auxiliary view fixes a projective frame: " + "; ".join(reasons))
+    X = best[1]
+    for _ in range(iterations):
+        X = triangulate_points([resect_camera(X, v) for v in views], views)
+    cams = [resect_camera(X, v) for v in views]
+    X = X * np.where(X @ cams[0][2] >= 0, 1.0, -1.0)[:, None]
+    errs = np.concatenate([reprojection_errors(P, X, v) for P, v in zip(cams, views)])
+    return ProjectiveFrame(
+        points=X,
+        initial=_cheiral(cams[0], X),
+        desired=_cheiral(cams[1], X),
+        rms_px=float(np.sqrt(np.mean(errs**2))),
+        desired_points=x_d,
+    )

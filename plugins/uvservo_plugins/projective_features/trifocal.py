@@ -1,0 +1,103 @@
+"""Trifocal-tensor features of the initial, current and desired views (the paper's)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from uvservo.errors import DegenerateGeometryError
+from uvservo.geometry._linalg import trifocal_raw
+from uvservo.geometry.sixpoint import trifocal_six_point
+
+from ._frame import FrameFeature, FrameFeatureConfig
+
+__all__ = ["TrifocalFeature", "TrifocalFeatureConfig"]
+
+
+class TrifocalFeatureConfig(FrameFeatureConfig):
+    method: Literal["resection", "six-point"] = Field(
+        "resection",
+        description=(
+            "'resection': the current camera is resected in the projective frame fixed at teaching, "
+            "well-posed at the start and the goal; 'six-point': the paper's per-step six-point "
+            "estimate, which degenerates as the current view nears the initial or desired one and then "
+            "falls back to resection"
+        ),
+    )
+    elements: Literal["auto", "endpoints", "all"] | tuple[int, ...] = Field(
+        "auto",
+        description=(
+            "'auto' drops elements that are zero in every teaching view (initial, desired and auxiliary): "
+            "identically zero near the path; 'endpoints' drops those zero in the initial and desired "
+            "tensors, the paper's rule (e.g. for rotations about and translations along the optical axis), "
+            "which also drops their sensitivity to other motions; 'all' keeps 27; or explicit indices "
+            "into T.reshape(27)"
+        ),
+    )
+    zero_tolerance: float = Field(1e-9, gt=0, description="|element| below this counts as zero in 'auto'")
+
+
+class TrifocalFeature(FrameFeature):
+    """``s``: elements of the unit-norm trifocal tensor ``T(initial, current, desired)``.
+
+    Tensors are in pixel coordinates, scaled to unit Frobenius norm, with the
+    sign fixed by cheirality; the vectorization is ``T.reshape(27)``
+    (``T[i, j, k] = T_i^{jk}``). ``s_desired`` is ``T(initial, desired,
+    desired)``, from the teaching frame (six points in two views do not
+    determine it).
+    """
+
+    Config = TrifocalFeatureConfig
+
+    def __init__(self, config=None, **params):
+        super().__init__(config, **params)
+        self.fallbacks = 0
+        c = self.config
+        if isinstance(c.elements, tuple):
+            bad = [i for i in c.elements if not 0 <= i < 27]
+            if bad or not c.elements:
+                raise DegenerateGeometryError(f"trifocal elements must be indices in 0..26, got {list(c.elements)}")
+
+    def values(self, P_current):
+        T = trifocal_raw(self.P_initial, P_current, self.P_desired).reshape(27)
+        return T / np.sqrt(T @ T)
+
+    def select_elements(self, full_views):
+        c = self.config
+        if c.elements == "all":
+            return np.arange(27)
+        if c.elements in ("auto", "endpoints"):
+            views = full_views if c.elements == "auto" else full_views[:2]
+            zero = np.all(np.abs(np.asarray(views)) < c.zero_tolerance, axis=0)
+            return np.flatnonzero(~zero)
+        return np.array(sorted(set(c.elements)))
+
+    def start(self, initial, desired, auxiliary=()):
+        self.fallbacks = 0
+        self._previous = None
+        s_d = super().start(initial, desired, auxiliary)
+        return s_d
+
+    def compute(self, initial, current, desired):
+        if self.config.method == "resection":
+            return super().compute(initial, current, desired)
+        full = self._six_point(initial, current, desired)
+        return full[self.selected]
+
+    def _six_point(self, initial, current, desired):
+        reference = self._previous
+        if reference is None:
+            reference = self.values(self.camera(current))
+        try:
+            candidates = trifocal_six_point(initial, current, desired)
+        except DegenerateGeometryError:
+            self.fallbacks += 1
+            full = self.values(self.camera(current))
+        else:
+            flat = np.array([T.reshape(27) for T in candidates])
+            flat *= np.where(flat @ reference >= 0, 1.0, -1.0)[:, None]
+            full = flat[int(np.argmin(np.linalg.norm(flat - reference, axis=1)))]
+        self._previous = full
+        return full
