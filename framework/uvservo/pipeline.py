@@ -86,7 +86,7 @@ class Pipeline:
         self.robot, self.camera, self.extractor = robot, camera, extractor
         self.feature, self.estimator, self.control = feature, estimator, control
         self.run_config = run or RunConfig()
-        self.names = names or {role: type(obj).__name__ for role, obj in parts.items()}
+        self.names = names or _registered_names(parts)
 
     @classmethod
     def from_config(cls, config: PipelineConfig, registry=None) -> "Pipeline":
@@ -305,6 +305,15 @@ class Pipeline:
         # the step that ended the run commanded zero velocity
         while len(record.qdot) < len(record.q):
             record.qdot.append(np.zeros(n))
+
+
+def _registered_names(parts: dict[str, Any]) -> dict[str, str]:
+    """Registry names of the components (class names for unregistered ones)."""
+    from uvservo.config import COMPONENT_TABLES
+    from uvservo.registry import default_registry
+
+    reg = default_registry()
+    return {role: reg.name_of(COMPONENT_TABLES[role], type(obj)) or type(obj).__name__ for role, obj in parts.items()}
 
 
 class _Progress:

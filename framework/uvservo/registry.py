@@ -196,6 +196,14 @@ class Registry:
         config = validate_params(cls.Config, params, f"{_KIND_LABEL[kind]} '{name}'")
         return cls(config)
 
+    def name_of(self, kind: str, cls: type) -> str | None:
+        """The name ``cls`` is registered under for ``kind``, or None; imports nothing."""
+        value = f"{cls.__module__}:{cls.__qualname__}"
+        for name, entry in self._all(kind).items():
+            if entry.value == value:
+                return name
+        return None
+
     def config_class(self, kind: str, name: str) -> type[ComponentConfig]:
         return self.load(kind, name).Config
 

@@ -274,8 +274,9 @@ def check_extractor_output(kind: str, cls) -> None:
 def synthetic_views(motion: float = 1.0, noise_px: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
     """Three views of the default 6-point target from known cameras.
 
-    Returns ``initial``, ``current``, ``desired`` point sets ``(6, 2)`` and a
-    function-free description of the poses. ``motion`` scales the motion
+    Returns ``initial``, ``current``, ``desired`` point sets ``(6, 2)``, a
+    list of ``auxiliary`` teaching views about the desired pose, and the
+    poses (``T_current``, ``T_desired``), intrinsics ``K`` and points ``X``. ``motion`` scales the motion
     from the initial to the desired camera; the current camera lies between.
     """
     K = intrinsic_matrix(800.0, 500.0, 500.0)
@@ -286,6 +287,11 @@ def synthetic_views(motion: float = 1.0, noise_px: float = 0.0, seed: int = 0) -
     views = {}
     for name, T in (("initial", np.eye(4)), ("current", T_c), ("desired", T_d)):
         views[name] = project_points(K, T, X) + rng.normal(0.0, noise_px, (len(X), 2)) * (noise_px > 0)
+    # teaching views about the desired pose, as the harness takes them
+    views["auxiliary"] = []
+    for k in range(6):
+        dT = make_transform(euler_xyz_deg(rng.normal(0.0, 2.0, 3)), rng.normal(0.0, 0.02, 3))
+        views["auxiliary"].append(project_points(K, T_d @ dT, X))
     views["T_current"], views["T_desired"], views["K"], views["X"] = T_c, T_d, K, X
     return views
 
@@ -300,7 +306,7 @@ def check_feature_goal(kind: str, cls) -> None:
     equals s_desired when the current view is the desired one."""
     v = synthetic_views()
     f = _build(cls)
-    s_d = np.asarray(f.start(v["initial"], v["desired"]))
+    s_d = np.asarray(f.start(v["initial"], v["desired"], v["auxiliary"]))
     if s_d.ndim != 1 or s_d.size == 0 or not np.all(np.isfinite(s_d)):
         _fail(cls, f"start() must return a finite (M,) vector, got {s_d!r}")
     s = np.asarray(f.compute(v["initial"], v["current"], v["desired"]))
@@ -321,7 +327,7 @@ def check_feature_continuity(kind: str, cls) -> None:
     """A small camera motion changes s a little (no jumps of scale or sign)."""
     v = synthetic_views()
     f = _build(cls)
-    s_d = f.start(v["initial"], v["desired"])
+    s_d = f.start(v["initial"], v["desired"], v["auxiliary"])
     prev = None
     worst = 0.0
     for t in np.linspace(0.0, 1.0, 41)[:-1]:
@@ -339,7 +345,7 @@ def check_feature_lost_points(kind: str, cls) -> None:
     """Missing points are a LostFeaturesError (or a DegenerateGeometryError), never garbage."""
     v = synthetic_views()
     f = _build(cls)
-    f.start(v["initial"], v["desired"])
+    f.start(v["initial"], v["desired"], v["auxiliary"])
     current = np.full_like(v["current"], np.nan)
     try:
         s = f.compute(v["initial"], current, v["desired"])

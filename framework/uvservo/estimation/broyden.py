@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvservo.estimation._checks import as_vector
+from uvservo.estimation.checks import as_vector
 
 __all__ = ["broyden_update"]
 

@@ -6,7 +6,7 @@ from typing import Callable
 
 import numpy as np
 
-from uvservo.estimation._checks import as_matrix
+from uvservo.estimation.checks import as_matrix
 
 __all__ = ["exploratory_jacobian", "jacobian_error"]
 

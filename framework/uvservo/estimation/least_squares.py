@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvservo.estimation._checks import as_matrix, as_sample_rows, as_vector
+from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
 
 __all__ = ["LstsqDiagnostics", "neighbourhood_differences", "solve_jacobian_lstsq"]
 
@@ -37,7 +37,7 @@ class LstsqDiagnostics:
         descending order, zero-padded to ``n``.
     condition : float
         ``sigma_max / sigma_min``; ``inf`` when the samples do not span
-        joint space.
+        joint space (``rank < n``).
     rank : int
         Singular values above ``rcond * sigma_max``.
     residual_rms : float
@@ -157,7 +157,7 @@ def solve_jacobian_lstsq(
         J = J0.copy()
 
     rank = int(np.sum(sv > rcond * smax)) if smax > 0 else 0
-    condition = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    condition = float(sv[0] / sv[-1]) if rank == n else float("inf")
     resid = ds_fit - dq_fit @ J.T
     if fit_offset and wsum > 0:
         offset = mean_s - J @ mean_q

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvservo.estimation._checks import as_matrix, as_vector
+from uvservo.estimation.checks import as_matrix, as_vector
 
 __all__ = ["rls_update"]
 

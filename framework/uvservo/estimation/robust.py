@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from uvservo.estimation._checks import as_matrix, as_sample_rows
+from uvservo.estimation.checks import as_matrix, as_sample_rows
 from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq
 
 __all__ = [
@@ -87,6 +87,11 @@ class RobustDiagnostics:
     iterations: int
     converged: bool
 
+    @property
+    def condition(self) -> float:
+        """Condition number of the weighted samples (``fit.condition``)."""
+        return self.fit.condition
+
 
 def _residual_norms(dq, ds, J, offset):
     r = ds - dq @ J.T
@@ -108,11 +113,13 @@ def solve_jacobian_irls(
     regularization: float = 0.0,
     fit_offset: bool = False,
     min_scale: float | None = None,
+    max_scale: float | None = None,
 ) -> tuple[np.ndarray, RobustDiagnostics]:
     """M-estimator Jacobian by IRLS, with the same prior regularisation as L2.
 
-    Tukey's bisquare is not convex, so its iterations start from a converged
-    Huber fit (itself started from ``J_init`` or the L2 fit).
+    Tukey's bisquare is not convex: its iterations start from ``J_init``
+    when given (e.g. the previous estimate), else from a converged Huber
+    fit started from the L2 fit.
 
     Parameters
     ----------
@@ -132,6 +139,11 @@ def solve_jacobian_irls(
     min_scale : float, optional
         Floor on the residual scale (feature units); default
         ``1e-9 median_k ||ds_k||``, so exact inliers do not divide by zero.
+    max_scale : float, optional
+        Cap on the residual scale (feature units). The MAD breaks down when
+        half the samples are outliers, which small neighbourhoods meet by
+        chance; a cap from an earlier fit (e.g. a few times its scale) keeps
+        rejecting them. Raised to ``min_scale`` if below it.
 
     Returns
     -------
@@ -161,7 +173,7 @@ def solve_jacobian_irls(
         offset = np.median(ds - dq @ J.T, axis=0) if (fit_offset and K) else None
         fit = None
 
-    stages = ["huber", "tukey"] if loss == "tukey" else ["huber"]
+    stages = ["huber", "tukey"] if (loss == "tukey" and J_init is None) else [loss]
     w = np.ones(K)
     scale = float(min_scale)
     total = 0
@@ -174,6 +186,8 @@ def solve_jacobian_irls(
             total += 1
             e = _residual_norms(dq, ds, J, offset)
             scale = mad_scale(e, min_scale)
+            if max_scale is not None:
+                scale = min(scale, max(max_scale, min_scale))
             w = weight_fn(e / scale, c)
             if not np.any(w > 0):
                 # every sample rejected: nothing to fit, keep the current J

@@ -1,14 +1,16 @@
-"""Input checks shared by the estimation functions and components.
+"""Input checks shared by the estimation functions and the estimator components.
 
 Every check raises ``ValueError`` naming the argument, the expected shape
-and the shape that came.
+and the shape that came (``SingularJacobianError`` for an unusable seed).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_vector", "as_matrix", "as_sample_rows"]
+from uvservo.errors import SingularJacobianError
+
+__all__ = ["as_vector", "as_matrix", "as_sample_rows", "check_sizes", "check_seed_jacobian"]
 
 
 def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) -> np.ndarray:
@@ -45,3 +47,20 @@ def as_sample_rows(dq, ds, where: str = "") -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(dq)) and np.all(np.isfinite(ds))):
         raise ValueError(f"{prefix}dq and ds must be finite")
     return dq, ds
+
+
+def check_sizes(where: str, n_joints, n_features) -> tuple[int, int]:
+    """``(n, M)`` as ints, or ValueError unless both are integers >= 1."""
+    for label, value in (("n_joints", n_joints), ("n_features", n_features)):
+        ok = not isinstance(value, bool) and isinstance(value, (int, np.integer)) and value >= 1
+        if not ok:
+            raise ValueError(f"{where}: {label} must be an integer >= 1, got {value!r}")
+    return int(n_joints), int(n_features)
+
+
+def check_seed_jacobian(J, shape: tuple[int, int], where: str) -> np.ndarray:
+    """A seed Jacobian of ``shape``: ValueError on a bad shape, SingularJacobianError if unusable."""
+    J = as_matrix(J, shape, "J", where, finite=False)
+    if not np.all(np.isfinite(J)) or not np.any(J):
+        raise SingularJacobianError(f"{where}: the exploratory Jacobian must be finite and nonzero")
+    return J

@@ -1,0 +1,232 @@
+"""Jacobian health: when an online estimate should not be trusted.
+
+Every estimator feeds each new sample through a :class:`JacobianHealth`:
+
+(a) before updating, the sample's relative prediction error
+    ``||ds - J dq|| / ||ds||`` against the current estimate;
+(b) the conditioning of the samples the estimate rests on (optional);
+(c) after updating, the validity of the new estimate (finite, not all
+    zero, no lower rank than the trusted estimate it started from).
+
+It asks for exploration (eq. 7-8) when the prediction error exceeds a
+threshold for ``patience`` consecutive samples, when the conditioning stays
+above a bound as long, or when an estimate is invalid; an invalid estimate
+is replaced by the last good one (rollback). A request stays up until the
+estimator is re-initialised with :meth:`JacobianHealth.start`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from uvservo.config import ComponentConfig
+
+__all__ = [
+    "HealthConfig",
+    "JacobianHealth",
+    "relative_prediction_error",
+    "jacobian_rank",
+    "jacobian_validity",
+]
+
+
+class HealthConfig(ComponentConfig):
+    """Health thresholds shared by every Jacobian estimator's config."""
+
+    health_max_relative_error: float | None = Field(
+        0.5,
+        gt=0,
+        description="re-explore when ||ds - J dq|| / ||ds|| of new samples exceeds this "
+        "for health_patience consecutive samples; None disables the check",
+    )
+    health_patience: int = Field(
+        3, ge=1, description="consecutive failing samples that trigger re-exploration"
+    )
+    health_min_feature_step: float = Field(
+        1e-9,
+        ge=0,
+        description="samples with ||ds|| at or below this (feature units) are too small to judge a prediction",
+    )
+    health_max_condition: float | None = Field(
+        None,
+        gt=1,
+        description="re-explore when the condition number of the samples behind the estimate "
+        "stays above this for health_patience samples; None disables the check",
+    )
+
+
+def relative_prediction_error(J: np.ndarray, dq: np.ndarray, ds: np.ndarray) -> float:
+    """``||ds - J dq|| / ||ds||`` for ``J (M, n)``, ``dq (n,)`` rad, ``ds (M,)``.
+
+    ``0`` when both are zero, ``inf`` when only ``ds`` is.
+    """
+    resid = float(np.linalg.norm(ds - J @ dq))
+    norm = float(np.linalg.norm(ds))
+    if norm == 0.0:
+        return 0.0 if resid == 0.0 else float("inf")
+    return resid / norm
+
+
+def jacobian_rank(J: np.ndarray, rank_tol: float = 1e-10) -> int:
+    """Singular values of a finite ``J (M, n)`` above ``rank_tol * sigma_max``."""
+    sv = np.linalg.svd(np.asarray(J, dtype=float), compute_uv=False)
+    return int(np.sum(sv > rank_tol * sv[0])) if sv.size and sv[0] > 0 else 0
+
+
+def jacobian_validity(J: np.ndarray, rank_tol: float = 1e-10, min_rank: int | None = None) -> str | None:
+    """Why ``J (M, n)`` is unusable, or None when it is finite, nonzero and of rank ``>= min_rank``.
+
+    ``min_rank`` defaults to ``min(M, n)`` (full rank); the rank counts
+    singular values above ``rank_tol * sigma_max``.
+    """
+    J = np.asarray(J, dtype=float)
+    if J.ndim != 2:
+        return f"shape {J.shape} is not (M, n)"
+    if not np.all(np.isfinite(J)):
+        return "estimate is not finite"
+    if not np.any(J):
+        return "estimate is all zero"
+    need = min(J.shape) if min_rank is None else int(min_rank)
+    rank = jacobian_rank(J, rank_tol)
+    if rank < need:
+        return f"estimate has rank {rank} < {need}"
+    return None
+
+
+class JacobianHealth:
+    """Tracks an estimator's predictions and decides when it needs exploration.
+
+    Parameters
+    ----------
+    max_relative_error : float or None
+        Prediction-error threshold; None disables the prediction check.
+    patience : int
+        Consecutive failing samples that raise a request.
+    min_feature_step : float
+        Samples with ``||ds|| <= min_feature_step`` are not judged.
+    max_condition : float or None
+        Conditioning bound; None disables the check.
+    rank_tol : float
+        Relative singular-value cutoff for the rank test.
+    """
+
+    def __init__(
+        self,
+        max_relative_error: float | None = 0.5,
+        patience: int = 3,
+        min_feature_step: float = 1e-9,
+        max_condition: float | None = None,
+        rank_tol: float = 1e-10,
+    ):
+        if max_relative_error is not None and not max_relative_error > 0:
+            raise ValueError(f"JacobianHealth: max_relative_error must be > 0 or None, got {max_relative_error}")
+        if int(patience) != patience or patience < 1:
+            raise ValueError(f"JacobianHealth: patience must be an integer >= 1, got {patience!r}")
+        if not min_feature_step >= 0:
+            raise ValueError(f"JacobianHealth: min_feature_step must be >= 0, got {min_feature_step}")
+        if max_condition is not None and not max_condition > 1:
+            raise ValueError(f"JacobianHealth: max_condition must be > 1 or None, got {max_condition}")
+        self.max_relative_error = max_relative_error
+        self.patience = int(patience)
+        self.min_feature_step = float(min_feature_step)
+        self.max_condition = max_condition
+        self.rank_tol = float(rank_tol)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, config: HealthConfig) -> "JacobianHealth":
+        """Build from the ``health_*`` fields of an estimator config."""
+        return cls(
+            max_relative_error=config.health_max_relative_error,
+            patience=config.health_patience,
+            min_feature_step=config.health_min_feature_step,
+            max_condition=config.health_max_condition,
+        )
+
+    def reset(self) -> None:
+        """Forget everything: no good estimate, no request."""
+        self.last_good: np.ndarray | None = None
+        self.last_error: float | None = None
+        self.last_condition: float | None = None
+        self.error_streak = 0
+        self.condition_streak = 0
+        self.reason: str | None = None
+        self.min_rank: int | None = None
+
+    def start(self, J: np.ndarray) -> None:
+        """Begin from a trusted estimate ``J (M, n)`` (e.g. the exploratory Jacobian).
+
+        Later estimates must keep at least its rank: features that cannot
+        see a joint do not make every update invalid.
+        """
+        self.reset()
+        J = np.asarray(J, dtype=float)
+        problem = jacobian_validity(J, self.rank_tol, min_rank=1)
+        if problem is not None:
+            raise ValueError(f"JacobianHealth.start: the starting estimate is unusable: {problem}")
+        self.min_rank = jacobian_rank(J, self.rank_tol)
+        self.last_good = J.copy()
+
+    @property
+    def needs_exploration(self) -> bool:
+        """Whether the estimate should be replaced by an exploratory one."""
+        return self.reason is not None
+
+    def _raise(self, reason: str) -> None:
+        if self.reason is None:
+            self.reason = reason
+
+    def observe(self, J: np.ndarray, dq: np.ndarray, ds: np.ndarray) -> float | None:
+        """Judge how ``J (M, n)`` predicted a new sample ``(dq (n,), ds (M,))``.
+
+        Call before updating ``J`` with that sample. Returns the relative
+        prediction error, or None when the sample is too small to judge.
+        """
+        if float(np.linalg.norm(ds)) <= self.min_feature_step:
+            return None
+        err = relative_prediction_error(J, dq, ds)
+        self.last_error = err
+        if self.max_relative_error is None:
+            return err
+        if err > self.max_relative_error:
+            self.error_streak += 1
+            if self.error_streak >= self.patience:
+                self._raise(
+                    f"relative prediction error {err:.3g} > {self.max_relative_error:g} "
+                    f"for {self.error_streak} consecutive samples"
+                )
+        else:
+            self.error_streak = 0
+        return err
+
+    def observe_condition(self, condition: float) -> None:
+        """Record the condition number of the samples behind the estimate."""
+        self.last_condition = float(condition)
+        if self.max_condition is None:
+            return
+        if not condition <= self.max_condition:
+            self.condition_streak += 1
+            if self.condition_streak >= self.patience:
+                self._raise(
+                    f"sample condition number {condition:.3g} > {self.max_condition:g} "
+                    f"for {self.condition_streak} consecutive samples"
+                )
+        else:
+            self.condition_streak = 0
+
+    def accept(self, J: np.ndarray) -> np.ndarray | None:
+        """Check a new estimate ``J (M, n)``; return the estimate to use.
+
+        A valid ``J`` is returned (and remembered as the last good one while
+        predictions are within threshold). An invalid one raises a request
+        and is rolled back: the last good estimate is returned (None if
+        there is none).
+        """
+        problem = jacobian_validity(J, self.rank_tol, self.min_rank)
+        if problem is not None:
+            self._raise(problem)
+            return None if self.last_good is None else self.last_good.copy()
+        if self.error_streak == 0:
+            self.last_good = np.array(J, dtype=float, copy=True)
+        return J

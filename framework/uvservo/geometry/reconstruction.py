@@ -1,0 +1,122 @@
+"""Projective reconstruction helpers: camera centres, triangulation, resection.
+
+These are what makes the six-point setting well-posed near convergence: the
+scene is reconstructed once from a well-conditioned triple of views, and the
+current camera is then resected from the six current image points (see
+docs/geometry.md, "T(i, d, d) and convergence").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uvservo.errors import DegenerateGeometryError
+
+from ._checks import as_camera, as_point_views, as_points, check_no_duplicates
+from ._linalg import camera_centre as _centre
+from .normalization import hartley_normalization
+
+__all__ = ["camera_centre", "triangulate_points", "resect_camera"]
+
+
+def camera_centre(P) -> np.ndarray:
+    """Homogeneous centre of a camera (its null vector).
+
+    Parameters
+    ----------
+    P : (3, 4) array_like
+
+    Returns
+    -------
+    (4,) ndarray
+        Unit norm, ``P @ C = 0``.
+    """
+    C = _centre(as_camera(P, "P"))
+    return C / np.linalg.norm(C)
+
+
+def triangulate_points(cameras, points) -> np.ndarray:
+    """Linear (DLT) triangulation from two or more views.
+
+    Parameters
+    ----------
+    cameras : sequence of (3, 4) array_like
+        ``V >= 2`` cameras in one projective frame.
+    points : sequence of (N, 2) array_like
+        Corresponding pixel coordinates, one array per camera.
+
+    Returns
+    -------
+    (N, 4) ndarray
+        Homogeneous scene points, unit norm.
+    """
+    Ps = [as_camera(P, f"cameras[{v}]") for v, P in enumerate(cameras)]
+    if len(Ps) < 2 or len(Ps) != len(points):
+        raise DegenerateGeometryError(
+            f"triangulation needs >= 2 cameras and one point set per camera; got "
+            f"{len(Ps)} cameras and {len(points)} point sets."
+        )
+    pts = as_point_views(points, [f"points[{v}]" for v in range(len(Ps))], 1)
+    rows = []
+    for P, x in zip(Ps, pts):
+        Pn = P / np.linalg.norm(P)
+        rows.append(x[:, :1] * Pn[2] - Pn[0])
+        rows.append(x[:, 1:] * Pn[2] - Pn[1])
+    A = np.stack(rows, axis=1)  # (N, 2V, 4)
+    _, s, Vt = np.linalg.svd(A)
+    if np.any(s[:, 2] <= 1e-12 * s[:, 0]):
+        raise DegenerateGeometryError(
+            "triangulation is undetermined for some point: its rays coincide "
+            "(coincident camera centres or point on the baseline)."
+        )
+    return Vt[:, -1]
+
+
+def resect_camera(X, x) -> np.ndarray:
+    """Camera from scene-image correspondences (normalized DLT, H&Z Alg. 7.1).
+
+    Parameters
+    ----------
+    X : (N, 3) or (N, 4) array_like
+        Scene points, Euclidean or homogeneous, any projective frame; N >= 6.
+    x : (N, 2) array_like
+        Their images, pixels.
+
+    Returns
+    -------
+    (3, 4) ndarray
+        Unit Frobenius norm, sign such that points have positive depth on
+        average.
+    """
+    Xh = np.asarray(X, dtype=float)
+    if Xh.ndim != 2 or Xh.shape[1] not in (3, 4):
+        raise DegenerateGeometryError(f"X must be an (N, 3) or (N, 4) array; got shape {Xh.shape}.")
+    if not np.isfinite(Xh).all():
+        raise DegenerateGeometryError("X contains NaN or inf coordinates.")
+    if Xh.shape[1] == 3:
+        Xh = np.hstack([Xh, np.ones((len(Xh), 1))])
+    x = as_points(x, "x", 6)
+    if len(Xh) != len(x):
+        raise DegenerateGeometryError(
+            f"X and x must have the same number of points; got {len(Xh)} and {len(x)}."
+        )
+    check_no_duplicates(x[None], ["x"])
+    xn, H = hartley_normalization(x)
+    Xn = Xh / np.linalg.norm(Xh, axis=1, keepdims=True)
+    n = len(x)
+    A = np.zeros((2 * n, 12))
+    A[0::2, 4:8] = -Xn
+    A[0::2, 8:12] = xn[:, 1:2] * Xn
+    A[1::2, 0:4] = Xn
+    A[1::2, 8:12] = -xn[:, 0:1] * Xn
+    _, s, Vt = np.linalg.svd(A)
+    if s[10] <= 1e-10 * s[0]:
+        raise DegenerateGeometryError(
+            "resection is undetermined: the scene points are (nearly) coplanar or "
+            f"otherwise degenerate (s11/s1 = {s[10] / s[0]:.2e})."
+        )
+    P = np.linalg.solve(H, Vt[-1].reshape(3, 4))
+    depth = (Xh @ P[2]) * Xh[:, 3]
+    if depth.sum() < 0:
+        P = -P
+    return P / np.linalg.norm(P)

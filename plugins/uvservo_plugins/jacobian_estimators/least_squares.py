@@ -1,0 +1,214 @@
+"""Local least-squares Jacobian estimator over a joint-space neighbourhood (paper eq. 6, L2)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from uvservo.errors import ConfigError, SingularJacobianError
+from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
+from uvservo.estimation.health import HealthConfig, JacobianHealth, jacobian_validity
+from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq
+from uvservo.estimation.memory import SampleMemory
+from uvservo.interfaces import JacobianEstimator
+
+__all__ = ["LeastSquaresJacobianEstimatorConfig", "LeastSquaresJacobianEstimator"]
+
+
+class LeastSquaresJacobianEstimatorConfig(HealthConfig):
+    """Parameters of :class:`LeastSquaresJacobianEstimator`."""
+
+    radius_rad: float = Field(0.1, gt=0, description="neighbourhood radius r in joint space, radians")
+    min_neighbours: int = Field(
+        3, ge=1, description="neighbours besides the query needed for a fit; fewer keep the previous estimate"
+    )
+    memory_size: int = Field(500, ge=2, description="samples kept, oldest evicted first; must be >= n_joints + 1")
+    regularization_rad2: float = Field(
+        1e-8,
+        ge=0,
+        description="Tikhonov weight mu (rad^2) toward the prior estimate; 0 = minimum-norm correction "
+        "(exact along excited directions)",
+    )
+    prior: Literal["previous", "exploratory"] = Field(
+        "previous", description="prior kept on unexcited directions: the previous estimate or the exploratory one"
+    )
+    anchor: Literal["query", "affine"] = Field(
+        "query",
+        description="'query': differences to the newest sample as in eq. 6; 'affine': also fit an intercept, "
+        "so the newest sample is an ordinary sample",
+    )
+    rebuild_every: int | None = Field(
+        None,
+        ge=1,
+        description="unindexed recent samples before the KD-tree is rebuilt; default max(16, sqrt(memory_size))",
+    )
+    forget_on_reexplore: bool = Field(
+        True,
+        description="when re-initialised after a health request, drop the samples taken before the request "
+        "(they describe the map that stopped predicting)",
+    )
+    min_joint_step_rad: float = Field(
+        1e-9, ge=0, description="neighbours closer than this to the query, radians, carry no information"
+    )
+
+    @model_validator(mode="after")
+    def _check_neighbours(self):
+        if self.min_neighbours > self.memory_size - 1:
+            raise ValueError(
+                f"min_neighbours must be <= memory_size - 1 = {self.memory_size - 1}, got {self.min_neighbours}"
+            )
+        return self
+
+
+class LeastSquaresJacobianEstimator(JacobianEstimator):
+    """Fits ``J`` to the remembered samples within ``radius_rad`` of each new sample (eq. 6, L2).
+
+    Every sample goes to a bounded :class:`~uvservo.estimation.memory.SampleMemory`
+    (including the exploratory ones). After :meth:`initialize`, each
+    :meth:`update` refits ``J`` at the new sample from its neighbourhood,
+    regularised toward the prior so directions the neighbourhood does not
+    excite keep the prior. :meth:`jacobian` at the newest sample returns that
+    fit; elsewhere it fits an affine model over the neighbourhood of ``q``.
+    """
+
+    Config = LeastSquaresJacobianEstimatorConfig
+
+    def __init__(self, config: LeastSquaresJacobianEstimatorConfig | None = None, **params):
+        super().__init__(config, **params)
+        self._health = JacobianHealth.from_config(self.config)
+        self._n: int | None = None
+        self._m: int | None = None
+        self._memory: SampleMemory | None = None
+        self._clear()
+
+    def _clear(self) -> None:
+        self._J: np.ndarray | None = None
+        self._J_explore: np.ndarray | None = None
+        self._q_at: np.ndarray | None = None
+        self._stale_before: int | None = None
+        self.last_diagnostics: LstsqDiagnostics | None = None
+        self._health.reset()
+
+    @property
+    def health(self) -> JacobianHealth:
+        """The estimate's health tracker (read it, do not drive it)."""
+        return self._health
+
+    @property
+    def memory(self) -> SampleMemory | None:
+        """The sample memory (None before reset)."""
+        return self._memory
+
+    def reset(self, n_joints: int, n_features: int) -> None:
+        """Start a run with ``n_joints`` joints and ``n_features`` features; forget everything."""
+        name = type(self).__name__
+        n, m = check_sizes(f"{name}.reset", n_joints, n_features)
+        if self.config.memory_size < n + 1:
+            raise ConfigError(
+                f"{name}.memory_size must be >= n_joints + 1 = {n + 1} for {n} joints, got {self.config.memory_size}"
+            )
+        self._n, self._m = n, m
+        self._memory = SampleMemory(n, m, self.config.memory_size, rebuild_every=self.config.rebuild_every)
+        self._clear()
+
+    def _sizes(self, where: str) -> tuple[int, int]:
+        if self._n is None:
+            raise RuntimeError(f"{type(self).__name__}.{where}: call reset(n_joints, n_features) first")
+        return self._n, self._m
+
+    # ------------------------------------------------------------ fitting
+
+    def _solve(self, dq: np.ndarray, ds: np.ndarray, prior: np.ndarray, fit_offset: bool):
+        """Fit ``J`` to neighbour differences; subclasses change the cost."""
+        return solve_jacobian_lstsq(
+            dq, ds, J_prior=prior, regularization=self.config.regularization_rad2, fit_offset=fit_offset
+        )
+
+    def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
+        """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""
+        _, Q, S = self._memory.neighbours(q_c, self.config.radius_rad)
+        dq = q_c - Q
+        informative = np.linalg.norm(dq, axis=1) > self.config.min_joint_step_rad
+        if int(informative.sum()) < self.config.min_neighbours:
+            return None, None
+        fit_offset = s_c is None or self.config.anchor == "affine"
+        if s_c is None:
+            s_c = np.zeros(self._m)  # absorbed by the intercept
+        ds = s_c - S
+        if not fit_offset:
+            dq, ds = dq[informative], ds[informative]
+        prior = self._J if self.config.prior == "previous" else self._J_explore
+        return self._solve(dq, ds, prior, fit_offset)
+
+    # ------------------------------------------------------------ interface
+
+    def update(self, q: np.ndarray, s: np.ndarray) -> None:
+        """Store a sample ``q (n,)`` rad, ``s (M,)`` and, once initialised, refit at it."""
+        n, m = self._sizes("update")
+        where = f"{type(self).__name__}.update"
+        q = as_vector(q, n, "q", where)
+        s = as_vector(s, m, "s", where)
+        prev = self._memory.last()
+        self._memory.add(q, s)
+        if self._J is None:
+            return
+        if prev is not None:
+            dq = q - prev[0]
+            if float(np.linalg.norm(dq)) > self.config.min_joint_step_rad:
+                self._health.observe(self._J, dq, s - prev[1])
+        J_new, diag = self._fit(q, s)
+        self._q_at = q
+        if J_new is not None:
+            self.last_diagnostics = diag
+            self._health.observe_condition(diag.condition)
+            accepted = self._health.accept(J_new)
+            if accepted is not None:
+                self._J = accepted
+        if self._health.needs_exploration and self._stale_before is None:
+            self._stale_before = self._memory.next_seq
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Estimate ``J (M, n)`` at ``q (n,)`` rad (a copy)."""
+        n, _ = self._sizes("jacobian")
+        q = as_vector(q, n, "q", f"{type(self).__name__}.jacobian")
+        if self._J is None:
+            raise SingularJacobianError(
+                f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
+                "exploratory Jacobian (eq. 7-8) first"
+            )
+        if self._q_at is None or np.array_equal(q, self._q_at):
+            return self._J.copy()
+        # away from the newest sample there is no s(q): fit an affine model over N(q)
+        J_here, _ = self._fit(q, None)
+        if J_here is None or jacobian_validity(J_here, min_rank=self._health.min_rank) is not None:
+            return self._J.copy()
+        return J_here
+
+    def needs_exploration(self, q: np.ndarray) -> bool:
+        """True before :meth:`initialize` and while the health tracker requests it."""
+        n, _ = self._sizes("needs_exploration")
+        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
+        return self._J is None or self._health.needs_exploration
+
+    def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
+        """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``.
+
+        The sample ``(q, s)`` joins the memory unless it is already the newest.
+        """
+        n, m = self._sizes("initialize")
+        where = f"{type(self).__name__}.initialize"
+        q = as_vector(q, n, "q", where)
+        s = as_vector(s, m, "s", where)
+        J = check_seed_jacobian(J, (m, n), where)
+        self._health.start(J)
+        if self._stale_before is not None and self.config.forget_on_reexplore:
+            self._memory.discard_before(self._stale_before)
+        self._stale_before = None
+        last = self._memory.last()
+        if last is None or not (np.array_equal(last[0], q) and np.array_equal(last[1], s)):
+            self._memory.add(q, s)
+        self._J = J.copy()
+        self._J_explore = J.copy()
+        self._q_at = q

@@ -1,0 +1,213 @@
+"""A kinematically simulated Unimation PUMA 560 with an eye-in-hand camera.
+
+The paper's set-up (eye-in-hand PUMA 560, Robotics Toolbox DH model): joint
+velocities are integrated exactly, ``q += qdot * dt``; there are no dynamics.
+The camera is mounted on the flange (the wrist centre of the DH model) by
+``T_flange_cam``; its z axis is the optical axis, x right, y down.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from uvservo.config import ComponentConfig
+from uvservo.errors import JointLimitError
+from uvservo.interfaces import Robot
+from uvservo.math.kinematics import (
+    PUMA560_DH,
+    PUMA560_JOINT_LIMITS_RAD,
+    forward_kinematics,
+    inverse_kinematics,
+)
+from uvservo.math.transforms import euler_xyz_deg, make_transform
+
+__all__ = ["Puma560RobotConfig", "Puma560Robot", "DEFAULT_Q_START_RAD"]
+
+#: Default start, radians (see the note in Puma560RobotConfig). In degrees
+#: [0, 40, -170, 0, -60, 0]: elbow-up, wrist bent 60 deg, joint 6 centred.
+DEFAULT_Q_START_RAD: tuple[float, ...] = tuple(math.radians(v) for v in (0.0, 40.0, -170.0, 0.0, -60.0, 0.0))
+
+Vec3 = tuple[float, float, float]
+Vec6 = tuple[float, float, float, float, float, float]
+
+
+class Puma560RobotConfig(ComponentConfig):
+    """Configuration of :class:`Puma560Robot`.
+
+    The defaults are chosen together: the camera looks along joint 6's axis
+    (a roll about the optical axis is mostly joint 6, which has +-266 deg), and
+    from ``q_start_rad`` the desired poses of the paper's motions B-F, with
+    the target about 1 m ahead, are reachable within the joint limits, away
+    from the wrist, elbow and shoulder singularities.
+    """
+
+    q_start_rad: Vec6 = Field(DEFAULT_Q_START_RAD, description="joint positions a run starts from, rad")
+    camera_translation_m: Vec3 = Field(
+        (0.0, 0.0, 0.06), description="camera centre in the flange frame, metres"
+    )
+    camera_rotation_deg: Vec3 = Field(
+        (0.0, 0.0, 0.0),
+        description="camera orientation in the flange frame, scipy 'xyz' Euler angles, degrees",
+    )
+    joint_limits_deg: tuple[tuple[float, float], ...] | None = Field(
+        None, description="(6, 2) lower and upper joint limits, degrees; default: the Robotics Toolbox qlim"
+    )
+
+    @field_validator("q_start_rad", "camera_translation_m", "camera_rotation_deg")
+    @classmethod
+    def _finite(cls, value):
+        if not all(math.isfinite(v) for v in value):
+            raise ValueError(f"expected finite numbers, got {value}")
+        return value
+
+    @field_validator("joint_limits_deg")
+    @classmethod
+    def _check_limits(cls, value):
+        if value is None:
+            return value
+        if len(value) != 6 or any(len(row) != 2 for row in value):
+            raise ValueError(f"expected 6 (lower, upper) pairs in degrees, got {value}")
+        for k, (lo, hi) in enumerate(value, start=1):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"joint {k}: expected finite lower < upper, got ({lo}, {hi})")
+        return value
+
+    @model_validator(mode="after")
+    def _start_within_limits(self):
+        lim = _limits_rad(self.joint_limits_deg)
+        for k, (v, (lo, hi)) in enumerate(zip(self.q_start_rad, lim), start=1):
+            if not lo <= v <= hi:
+                raise ValueError(
+                    f"q_start_rad: joint {k} is {math.degrees(v):.2f} deg, outside its limits "
+                    f"[{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg"
+                )
+        return self
+
+
+def _limits_rad(joint_limits_deg) -> np.ndarray:
+    if joint_limits_deg is None:
+        return np.array(PUMA560_JOINT_LIMITS_RAD)
+    return np.radians(np.asarray(joint_limits_deg, dtype=float))
+
+
+class Puma560Robot(Robot):
+    """Eye-in-hand PUMA 560, kinematic simulation.
+
+    World frame = the DH base frame (origin on the shoulder, z up). Starts at
+    ``config.q_start_rad``.
+    """
+
+    Config = Puma560RobotConfig
+
+    def __init__(self, config: Puma560RobotConfig | None = None, **params):
+        super().__init__(config, **params)
+        cfg = self.config
+        self._dh = np.array(PUMA560_DH)
+        self._limits = _limits_rad(cfg.joint_limits_deg)
+        self._T_flange_cam = make_transform(euler_xyz_deg(cfg.camera_rotation_deg), cfg.camera_translation_m)
+        self._q_start = np.array(cfg.q_start_rad, dtype=float)
+        self._q = self._q_start.copy()
+
+    # ------------------------------------------------------------ properties
+
+    @property
+    def n_joints(self) -> int:
+        return 6
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """``(6, 2)`` lower and upper joint limits, radians."""
+        return self._limits.copy()
+
+    @property
+    def q(self) -> np.ndarray:
+        """``(6,)`` current joint positions, radians (a copy)."""
+        return self._q.copy()
+
+    @property
+    def q_start(self) -> np.ndarray:
+        """``(6,)`` the configuration a run starts from, radians."""
+        return self._q_start.copy()
+
+    @property
+    def T_flange_cam(self) -> np.ndarray:
+        """``(4, 4)`` camera pose in the flange (last DH) frame."""
+        return self._T_flange_cam.copy()
+
+    # ------------------------------------------------------------ motion
+
+    def _joint_vector(self, value, name: str) -> np.ndarray:
+        try:
+            v = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a numeric array of shape (6,), got {value!r}") from None
+        if v.shape != (6,):
+            raise ValueError(f"{name} must have shape (6,), got shape {v.shape}")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ValueError(f"{name} must be finite; joint(s) {(bad + 1).tolist()} are {v[bad].tolist()}")
+        return v
+
+    def _check_within_limits(self, q: np.ndarray, what: str) -> None:
+        lo, hi = self._limits[:, 0], self._limits[:, 1]
+        bad = np.flatnonzero((q < lo) | (q > hi))
+        if bad.size:
+            parts = []
+            for k in bad:
+                side, lim = ("lower", lo[k]) if q[k] < lo[k] else ("upper", hi[k])
+                parts.append(
+                    f"joint {k + 1} would reach {math.degrees(q[k]):.3f} deg, beyond its {side} limit "
+                    f"{math.degrees(lim):.3f} deg ({q[k]:.6f} vs {lim:.6f} rad)"
+                )
+            raise JointLimitError(f"{what}: " + "; ".join(parts))
+
+    def reset(self, q: np.ndarray) -> None:
+        """Move instantly to ``q (6,)`` radians.
+
+        Raises ValueError for a wrong shape or non-finite values and
+        :class:`~uvservo.errors.JointLimitError` outside the joint limits.
+        """
+        q = self._joint_vector(q, "q")
+        self._check_within_limits(q, "reset")
+        self._q = q.copy()
+
+    def apply_velocity(self, qdot: np.ndarray, dt: float) -> None:
+        """Integrate ``q += qdot * dt``; ``qdot (6,)`` rad/s, ``dt`` seconds.
+
+        Raises ValueError for a wrong shape, non-finite values or a negative
+        ``dt``, and :class:`~uvservo.errors.JointLimitError`, without moving,
+        when the step would leave the joint limits.
+        """
+        qdot = self._joint_vector(qdot, "qdot")
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f"dt must be finite and >= 0 seconds, got {dt}")
+        q_next = self._q + qdot * dt
+        self._check_within_limits(q_next, "apply_velocity")
+        self._q = q_next
+
+    # ------------------------------------------------------------ kinematics
+
+    def camera_pose(self) -> np.ndarray:
+        """``(4, 4)`` true camera pose ``T_world_cam`` (harness ground truth only)."""
+        return forward_kinematics(self._dh, self._q, T_tool=self._T_flange_cam)
+
+    def inverse_kinematics(self, T_world_cam: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
+        """Joints ``(6,)`` radians that put the camera at ``T_world_cam (4, 4)``.
+
+        Follows the straight pose path from the seed's camera pose, so the
+        result is the branch continuous with ``q_seed (6,)``. Raises
+        :class:`~uvservo.errors.UnreachableError` when no solution within the
+        joint limits is found.
+        """
+        T = np.asarray(T_world_cam, dtype=float)
+        if T.shape != (4, 4):
+            raise ValueError(f"T_world_cam must have shape (4, 4), got shape {T.shape}")
+        q_seed = self._joint_vector(q_seed, "q_seed")
+        return inverse_kinematics(self._dh, T, q_seed, self._limits, T_tool=self._T_flange_cam)
