@@ -102,6 +102,12 @@ class RunConfig(BaseModel):
     exploration: Literal["central", "forward"] = Field(
         "central", description="finite differences of the exploratory motions: forward (eq. 8) or central"
     )
+    exploration_frames: int = Field(
+        1, ge=1, description="frames averaged at every exploratory pose (pixel noise falls as 1/sqrt(frames))"
+    )
+    teach_frames: int = Field(
+        1, ge=1, description="frames averaged for each teaching view (initial, desired, auxiliary): the robot stands still there"
+    )
     teach_baseline_rad: float = Field(
         0.05,
         ge=0,

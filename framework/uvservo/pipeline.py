@@ -119,6 +119,13 @@ class Pipeline:
         obs = self.camera.observe(self.robot.camera_pose(), scene)
         return self.extractor.extract(obs).aligned(scene.ids)
 
+    def _still_points(self, scene: Scene) -> np.ndarray:
+        """Points averaged over ``run.teach_frames`` frames taken standing still."""
+        frames = self.run_config.teach_frames
+        if frames == 1:
+            return self._points(scene)
+        return np.mean([self._points(scene) for _ in range(frames)], axis=0)
+
     def _explore(self, measure: Callable[[], np.ndarray], feed: bool) -> np.ndarray:
         """Orthogonal exploratory motions (paper eq. 7-8) about the current q.
 
@@ -129,6 +136,12 @@ class Pipeline:
         """
         robot, rc = self.robot, self.run_config
         delta, dt = rc.exploration_step_rad, rc.dt_s
+        if rc.exploration_frames > 1:
+            single = measure
+
+            def measure():
+                return np.mean([single() for _ in range(rc.exploration_frames)], axis=0)
+
         q0 = robot.q
         s0 = measure()
         n = robot.n_joints
@@ -171,7 +184,7 @@ class Pipeline:
             step = np.zeros(robot.n_joints)
             step[j] = baseline if q0[j] + baseline < upper[j] else -baseline
             robot.reset(q0 + step)
-            pts = self._points(scene)
+            pts = self._still_points(scene)
             if np.all(np.isfinite(pts)):
                 views.append(pts)
         robot.reset(q0)
@@ -185,10 +198,10 @@ class Pipeline:
         points_cam0 = transform_points(np.linalg.inv(T_world_cam0), scene.points_world)
         T_cam0_camd = desired_camera_transform(scenario.rotation_deg, scenario.translation_m, scenario.pivot, points_cam0)
         T_world_camd = T_world_cam0 @ T_cam0_camd
-        points_initial = self._points(scene)
+        points_initial = self._still_points(scene)
         q_desired = robot.inverse_kinematics(T_world_camd, q_start)  # UnreachableError
         robot.reset(q_desired)
-        points_desired = self._points(scene)
+        points_desired = self._still_points(scene)
         for label, pts in (("initial", points_initial), ("desired", points_desired)):
             lost = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
             if lost.size:

@@ -52,8 +52,8 @@ def fundamental_eight_point(x1, x2) -> np.ndarray:
     s = np.sqrt(2.0) / np.sqrt(((pts - c) ** 2).sum(axis=2)).mean(axis=1)
     h = homogeneous((pts - c) * s[:, None, None])
     A = np.einsum("ni,nj->nij", h[1], h[0]).reshape(-1, 9)
-    _, sv, Vt = np.linalg.svd(A, full_matrices=False)
-    if sv.size < 9 or not sv[-2] > RANK_TOL * sv[0]:
+    _, sv, Vt = np.linalg.svd(A, full_matrices=True)
+    if not sv[7] > RANK_TOL * sv[0]:
         raise DegenerateGeometryError(
             "the correspondences do not determine F: the eight-point system has a null "
             "space of dimension > 1 (fewer than 8 points in general position, or a "

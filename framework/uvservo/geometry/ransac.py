@@ -146,10 +146,11 @@ def trifocal_ransac(
                     needed = it
                 else:
                     needed = math.ceil(math.log(1.0 - confidence) / math.log(max(1e-300, 1.0 - w**6)))
-    if best_count < 6 or not len(best_T):
+    need = 6 if n == 6 else 7
+    if best_count < need or not len(best_T):
         raise DegenerateGeometryError(
-            f"RANSAC found no tensor with at least 6 inliers within {threshold_px} px "
-            f"after {it} samples (best: {best_count})."
+            f"RANSAC found no tensor with at least {need} inliers (a six-point sample plus "
+            f"support) within {threshold_px} px after {it} samples (best: {best_count})."
         )
     T = best_T[0]
     if refine and best_count > 6:

@@ -400,7 +400,8 @@ def select_trifocal_solution(solutions, reference=None, x1=None, x2=None, x3=Non
     if len(sols) == 1 and reference is None:
         return sols[0]
     if reference is not None:
-        ref = normalize_tensor(reference)
+        ref = np.asarray(reference, dtype=float)
+        ref = normalize_tensor(ref, reference=ref)  # unit norm, sign kept
         k = int(np.argmax([abs(float((T * ref).sum())) for T in sols]))
         return normalize_tensor(sols[k], reference=ref)
     if x1 is None or x2 is None or x3 is None:

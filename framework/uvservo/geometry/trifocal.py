@@ -29,6 +29,10 @@ __all__ = [
     "trifocal_incidence_residuals",
 ]
 
+# flat positions of -[f]_x entries equal to +f (1,2 ; 2,0 ; 0,1) and to -f
+_SKEW_POS = np.array([5, 6, 1])
+_SKEW_NEG = np.array([7, 2, 3])
+
 #: Relative size under which a camera centre counts as lying at another's centre.
 COINCIDENT_TOL = 1e-10
 
@@ -182,13 +186,19 @@ def trifocal_from_fundamental(F) -> np.ndarray:
     n = np.sqrt((F * F).sum())
     if not np.isfinite(n) or n == 0:
         raise DegenerateGeometryError("F must be finite and non-zero.")
+    G = F.T @ F
+    if not (n**4 - (G * G).sum()) > 1e-13 * n**4:  # = 2 e2(sigma^2) ~ 2 s1^2 s2^2
+        raise DegenerateGeometryError("F must have rank 2; it has rank 1 (or is nearly so).")
     if abs(np.linalg.det(F)) > 1e-13 * n**3:
         U, s, Vt = np.linalg.svd(F)
         if s[1] <= 1e-10 * s[0]:
             raise DegenerateGeometryError(f"F must have rank 2; its singular values are {s}.")
         F = (U[:, :2] * s[:2]) @ Vt[:2]
-    T = -skew(F.T)  # T[i] = -[F[:, i]]_x
-    return normalize_tensor(T)
+    # T[i] = -[f_i]_x: T[i, 0, 1] = f2, T[i, 0, 2] = -f1, T[i, 1, 0] = -f2, ...
+    T = np.zeros((3, 9))
+    T[:, _SKEW_POS] = F.T
+    T[:, _SKEW_NEG] = -F.T
+    return normalize_tensor(T.reshape(3, 3, 3))
 
 
 def trifocal_validity_error(T) -> float:

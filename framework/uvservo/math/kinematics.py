@@ -152,7 +152,8 @@ def _chain(dh: np.ndarray, q: np.ndarray, T0, keep: bool):
         th = qi + offset
         ct, st = cos(th), sin(th)
         ca, sa = cos(alpha), sin(alpha)
-        # new frame axes: x' = ct x + st y; y' = ca(-st x + ct y) + sa z; z' = sa(st x - ct y) + ca z
+        # post-multiplying by A_i only mixes the current axes, so update them as scalars:
+        # x' = ct x + st y, y' = ca v + sa z, z' = ca z - sa v with v = ct y - st x
         u0, u1, u2 = ct * x0 + st * y0, ct * x1 + st * y1, ct * x2 + st * y2
         v0, v1, v2 = ct * y0 - st * x0, ct * y1 - st * x1, ct * y2 - st * x2
         p0, p1, p2 = p0 + d * z0 + a * u0, p1 + d * z1 + a * u1, p2 + d * z2 + a * u2
@@ -202,9 +203,9 @@ def forward_kinematics(dh, q, T_base=None, T_tool=None) -> np.ndarray:
     if dh.ndim != 2 or dh.shape[1] != 4 or q.shape != (dh.shape[0],):
         _check_dh(dh)
         _check_q(q, len(dh))
-    f, _ = _chain(dh, q, T_base, keep=False)
+    f, _ = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=False)
     T = _to_matrix(f)
-    return T if T_tool is None else T @ T_tool
+    return T if T_tool is None else T @ np.asarray(T_tool, dtype=float)
 
 
 def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
@@ -226,10 +227,10 @@ def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
     if dh.ndim != 2 or dh.shape[1] != 4 or q.shape != (dh.shape[0],):
         _check_dh(dh)
         _check_q(q, len(dh))
-    last, frames = _chain(dh, q, T_base, keep=True)
+    last, frames = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=True)
     x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = last
     if T_tool is not None:
-        t0, t1, t2 = T_tool[0][3], T_tool[1][3], T_tool[2][3]
+        t0, t1, t2 = np.asarray(T_tool, dtype=float)[:3, 3].tolist()
         p0, p1, p2 = (
             p0 + x0 * t0 + y0 * t1 + z0 * t2,
             p1 + x1 * t0 + y1 * t1 + z1 * t2,
@@ -240,8 +241,7 @@ def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
         a0, a1, a2 = f[6], f[7], f[8]
         r0, r1, r2 = p0 - f[9], p1 - f[10], p2 - f[11]
         rows.append((a1 * r2 - a2 * r1, a2 * r0 - a0 * r2, a0 * r1 - a1 * r0, a0, a1, a2))
-    J = np.array(rows).T.copy()
-    return J
+    return np.array(rows).T.copy()
 
 
 # ------------------------------------------------------------------ inverse

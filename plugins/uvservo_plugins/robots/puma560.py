@@ -26,9 +26,15 @@ from uvservo.math.transforms import euler_xyz_deg, make_transform
 
 __all__ = ["Puma560RobotConfig", "Puma560Robot", "DEFAULT_Q_START_RAD"]
 
-#: Default start, radians (see the note in Puma560RobotConfig). In degrees
-#: [0, 40, -170, 0, -60, 0]: elbow-up, wrist bent 60 deg, joint 6 centred.
-DEFAULT_Q_START_RAD: tuple[float, ...] = tuple(math.radians(v) for v in (0.0, 40.0, -170.0, 0.0, -60.0, 0.0))
+#: Default start, radians; in degrees [0, 45, -185, -20, -60, 0]. A variant of
+#: the Robotics Toolbox "table-top" pose qn = [0, 45, 180, 0, 45, 0] deg:
+#: elbow up with the forearm about 90 deg to the upper arm (q3 = -185 deg is
+#: qn's 180 written inside the q3 limits), wrist bent 60 deg (half way to
+#: the +-100 deg stop, far from the q5 = 0 wrist singularity), joint 6 at the
+#: centre of its +-266 deg range so a roll of +-180 deg either way fits. The
+#: camera looks forward and down (65 deg below horizontal) onto a target
+#: about 1 m ahead, i.e. about 1 m below the shoulder.
+DEFAULT_Q_START_RAD: tuple[float, ...] = tuple(math.radians(v) for v in (0.0, 45.0, -185.0, -20.0, -60.0, 0.0))
 
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
@@ -37,11 +43,15 @@ Vec6 = tuple[float, float, float, float, float, float]
 class Puma560RobotConfig(ComponentConfig):
     """Configuration of :class:`Puma560Robot`.
 
-    The defaults are chosen together: the camera looks along joint 6's axis
-    (a roll about the optical axis is mostly joint 6, which has +-266 deg), and
-    from ``q_start_rad`` the desired poses of the paper's motions B-F, with
-    the target about 1 m ahead, are reachable within the joint limits, away
-    from the wrist, elbow and shoulder singularities.
+    The defaults are chosen together: the camera sits 6 cm out along joint
+    6's axis and looks along it (mount = a roll about that axis only), so a
+    rotation about the optical axis is joint 6 alone, which has +-266 deg. The
+    45 deg mount roll and the start were picked by a search over start
+    configurations for the best worst case, over the start and the desired
+    poses of the paper's motions B-F (target about 1 m ahead), of the joint
+    limit margin, the smallest singular value of the camera Jacobian and
+    ``|sin q5|``: every one of those poses keeps at least 36 deg from every
+    joint limit and a smallest singular value of at least 0.15.
     """
 
     q_start_rad: Vec6 = Field(DEFAULT_Q_START_RAD, description="joint positions a run starts from, rad")
@@ -49,7 +59,7 @@ class Puma560RobotConfig(ComponentConfig):
         (0.0, 0.0, 0.06), description="camera centre in the flange frame, metres"
     )
     camera_rotation_deg: Vec3 = Field(
-        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 45.0),
         description="camera orientation in the flange frame, scipy 'xyz' Euler angles, degrees",
     )
     joint_limits_deg: tuple[tuple[float, float], ...] | None = Field(

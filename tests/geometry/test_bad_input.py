@@ -1,0 +1,222 @@
+"""Every estimator and constructor rejects bad input with a DegenerateGeometryError naming the reason."""
+
+import numpy as np
+import pytest
+from geometry_helpers import path_views, random_points, views
+
+from uvservo.errors import DegenerateGeometryError
+from uvservo.geometry import (
+    fundamental_eight_point,
+    fundamental_epipoles,
+    fundamental_from_cameras,
+    fundamental_robust,
+    homography_from_cameras,
+    homography_from_fundamental,
+    homography_robust,
+    normalize_tensor,
+    resect_camera,
+    transfer_points,
+    triangulate_points,
+    trifocal_algebraic,
+    trifocal_from_cameras,
+    trifocal_from_fundamental,
+    trifocal_linear,
+    trifocal_ransac,
+    trifocal_six_point,
+    vector_to_tensor,
+)
+
+CAMS = list(path_views("D", 0.5)[0])
+X20 = random_points(np.random.default_rng(31), 20)
+V20 = views(CAMS, X20)
+
+THREE_VIEW = {
+    "six_point": (trifocal_six_point, 6),
+    "linear": (trifocal_linear, 7),
+    "algebraic": (trifocal_algebraic, 7),
+    "ransac": (lambda a, b, c: trifocal_ransac(a, b, c, seed=0), 6),
+}
+TWO_VIEW = {
+    "eight_point": (fundamental_eight_point, 8),
+    "fundamental_robust": (fundamental_robust, 8),
+    "homography_robust": (homography_robust, 4),
+}
+
+
+def three(n):
+    return [x[:n].copy() for x in V20]
+
+
+@pytest.mark.parametrize("name", THREE_VIEW)
+def test_three_view_too_few_points(name):
+    f, n = THREE_VIEW[name]
+    with pytest.raises(DegenerateGeometryError, match="at least|exactly"):
+        f(*three(n - 1))
+
+
+def test_six_point_takes_exactly_six():
+    with pytest.raises(DegenerateGeometryError, match="exactly 6"):
+        trifocal_six_point(*three(7))
+
+
+@pytest.mark.parametrize("name", THREE_VIEW)
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_three_view_non_finite(name, bad):
+    f, n = THREE_VIEW[name]
+    xs = three(max(n, 8) if name != "six_point" else 6)
+    xs[1][2, 0] = bad
+    with pytest.raises(DegenerateGeometryError, match="NaN or inf"):
+        f(*xs)
+
+
+@pytest.mark.parametrize("name", THREE_VIEW)
+def test_three_view_duplicates(name):
+    f, n = THREE_VIEW[name]
+    xs = three(6 if name == "six_point" else 10)
+    xs[2][4] = xs[2][1]
+    with pytest.raises(DegenerateGeometryError, match="duplicate"):
+        f(*xs)
+
+
+@pytest.mark.parametrize("name", THREE_VIEW)
+def test_three_view_collinear(name):
+    f, n = THREE_VIEW[name]
+    xs = three(6 if name == "six_point" else 10)
+    t = np.linspace(0, 1, len(xs[0]))
+    xs[1] = np.column_stack([100 + 300 * t, 200 + 150 * t])
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        f(*xs)
+
+
+def test_six_point_no_basis_in_general_position():
+    # four of six points collinear in view 3: every basis split has a collinear triple
+    xs = three(6)
+    t = np.array([0.0, 0.3, 0.6, 1.0])
+    xs[2][:4] = np.column_stack([100 + 300 * t, 200 + 150 * t])
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        trifocal_six_point(*xs)
+
+
+@pytest.mark.parametrize("name", THREE_VIEW)
+def test_three_view_mismatched_shapes(name):
+    f, n = THREE_VIEW[name]
+    xs = three(8)
+    with pytest.raises(DegenerateGeometryError, match="same number"):
+        f(xs[0], xs[1][:7], xs[2])
+    with pytest.raises(DegenerateGeometryError, match=r"\(N, 2\)"):
+        f(xs[0][:, :1], xs[1], xs[2])
+
+
+def test_six_point_coincident_views():
+    xs = three(6)
+    with pytest.raises(DegenerateGeometryError, match="identical|coincident"):
+        trifocal_six_point(xs[0], xs[2], xs[2])
+
+
+def test_linear_rank_deficient_repeated_view_with_seven_points():
+    xs = three(7)
+    with pytest.raises(DegenerateGeometryError, match="do not determine"):
+        trifocal_linear(xs[0], xs[2], xs[2])
+
+
+def test_ransac_bad_parameters_and_no_consensus():
+    xs = three(10)
+    with pytest.raises(DegenerateGeometryError, match="threshold_px"):
+        trifocal_ransac(*xs, threshold_px=0.0)
+    with pytest.raises(DegenerateGeometryError, match="confidence"):
+        trifocal_ransac(*xs, confidence=1.0)
+    rng = np.random.default_rng(32)
+    junk = [rng.uniform(0, 1000, size=(10, 2)) for _ in range(3)]
+    with pytest.raises(DegenerateGeometryError, match="no tensor with at least 7 inliers"):
+        trifocal_ransac(*junk, threshold_px=1e-6, max_iterations=50, seed=0)
+
+
+@pytest.mark.parametrize("name", TWO_VIEW)
+def test_two_view_bad_points(name):
+    f, n = TWO_VIEW[name]
+    a, b = V20[0][:12].copy(), V20[1][:12].copy()
+    with pytest.raises(DegenerateGeometryError, match="at least"):
+        f(a[: n - 1], b[: n - 1])
+    with pytest.raises(DegenerateGeometryError, match="same number"):
+        f(a, b[:-1])
+    bad = b.copy()
+    bad[0, 1] = np.nan
+    with pytest.raises(DegenerateGeometryError, match="NaN or inf"):
+        f(a, bad)
+    dup = b.copy()
+    dup[3] = dup[5]
+    with pytest.raises(DegenerateGeometryError, match="duplicate"):
+        f(a, dup)
+
+
+@pytest.mark.parametrize("f", [fundamental_eight_point, fundamental_robust])
+def test_fundamental_collinear(f):
+    a = V20[0][:10]
+    t = np.linspace(0, 1, 10)
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        f(a, np.column_stack([100 + 300 * t, 200 + 150 * t]))
+
+
+def test_cameras_bad():
+    Pi, Pc, Pd = CAMS
+    with pytest.raises(DegenerateGeometryError, match="shape"):
+        trifocal_from_cameras(Pi[:, :3], Pc, Pd)
+    with pytest.raises(DegenerateGeometryError, match="rank 3"):
+        trifocal_from_cameras(np.zeros((3, 4)) + np.outer([1, 2, 3], [1, 0, 0, 1]), Pc, Pd)
+    with pytest.raises(DegenerateGeometryError, match="NaN or inf"):
+        trifocal_from_cameras(Pi * np.nan, Pc, Pd)
+    with pytest.raises(DegenerateGeometryError, match="coincident"):
+        trifocal_from_cameras(Pi, 3.0 * Pi, Pd)
+    with pytest.raises(DegenerateGeometryError, match="coincident"):
+        fundamental_from_cameras(Pd, -Pd)
+    with pytest.raises(DegenerateGeometryError, match="all zeros"):
+        triangulate_points([Pi, np.zeros((3, 4))], V20[:2])
+
+
+def test_tensor_and_matrix_bad():
+    with pytest.raises(DegenerateGeometryError, match="all zeros"):
+        normalize_tensor(np.zeros((3, 3, 3)))
+    with pytest.raises(DegenerateGeometryError, match="shape"):
+        normalize_tensor(np.ones((3, 9)))
+    with pytest.raises(DegenerateGeometryError, match="NaN or inf"):
+        normalize_tensor(np.full((3, 3, 3), np.nan))
+    with pytest.raises(DegenerateGeometryError, match=r"\(27,\)"):
+        vector_to_tensor(np.ones(26))
+    with pytest.raises(DegenerateGeometryError, match="rank 2"):
+        trifocal_from_fundamental(np.outer([1, 2, 3], [1, 0, 1]) + 0.0)
+    with pytest.raises(DegenerateGeometryError, match="rank 2"):
+        fundamental_epipoles(np.outer([1.0, 2, 3], [1, 0, 1]))
+    with pytest.raises(DegenerateGeometryError, match="non-zero"):
+        trifocal_from_fundamental(np.zeros((3, 3)))
+
+
+def test_transfer_bad():
+    T = trifocal_from_cameras(*CAMS)
+    with pytest.raises(DegenerateGeometryError, match="same number"):
+        transfer_points(T, V20[0], V20[1][:5])
+    with pytest.raises(DegenerateGeometryError, match="all zeros"):
+        transfer_points(np.zeros((3, 3, 3)), V20[0], V20[1])
+
+
+def test_homography_bad():
+    Pi, Pc, _ = CAMS
+    F = fundamental_from_cameras(Pi, Pc)
+    with pytest.raises(DegenerateGeometryError, match="centre of P1"):
+        homography_from_cameras(Pi, Pc, np.array([1.0, 0.0, 0.0, 0.0]))  # plane x = 0 contains C1
+    t = np.linspace(0, 1, 3)[:, None]
+    line = 100 + 300 * np.hstack([t, t])
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        homography_from_fundamental(F, line, V20[1][:3])
+    with pytest.raises(DegenerateGeometryError, match="exactly 3"):
+        homography_from_fundamental(F, V20[0][:4], V20[1][:4])
+    with pytest.raises(DegenerateGeometryError, match="Unknown homography method"):
+        homography_robust(V20[0], V20[1], method="magic")
+
+
+def test_resection_bad():
+    with pytest.raises(DegenerateGeometryError, match="at least 6"):
+        resect_camera(X20[:5], V20[0][:5])
+    Xp = X20.copy()
+    Xp[:, 2] = 1.0  # coplanar
+    with pytest.raises(DegenerateGeometryError, match="coplanar"):
+        resect_camera(Xp[:6], views(CAMS, Xp)[1][:6])
