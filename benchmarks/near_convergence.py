@@ -21,7 +21,6 @@ import numpy as np
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.geometry import (
-    cameras_from_trifocal,
     fundamental_eight_point,
     resect_camera,
     select_trifocal_solution,

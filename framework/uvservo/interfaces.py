@@ -149,7 +149,12 @@ class ImagePoints:
         object.__setattr__(self, "missing", missing)
 
     def aligned(self, ids: np.ndarray) -> np.ndarray:
-        """Points ``(len(ids), 2)`` in the order of ``ids``; NaN for ids not seen."""
+        """Points ``(len(ids), 2)`` in the order of ``ids``; NaN for ids not seen.
+
+        The result may share memory with ``xy``: do not modify it in place.
+        """
+        if len(ids) == len(self.ids) and np.array_equal(ids, self.ids):
+            return self.xy
         out = np.full((len(ids), 2), np.nan)
         index = {int(i): k for k, i in enumerate(self.ids)}
         for row, i in enumerate(ids):

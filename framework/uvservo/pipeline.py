@@ -115,8 +115,10 @@ class Pipeline:
         return out
 
     # ------------------------------------------------------------ sensing
-    def _points(self, scene: Scene) -> np.ndarray:
-        obs = self.camera.observe(self.robot.camera_pose(), scene)
+    def _points(self, scene: Scene, T_world_cam: np.ndarray | None = None) -> np.ndarray:
+        if T_world_cam is None:
+            T_world_cam = self.robot.camera_pose()
+        obs = self.camera.observe(T_world_cam, scene)
         return self.extractor.extract(obs).aligned(scene.ids)
 
     def _still_points(self, scene: Scene) -> np.ndarray:
@@ -260,10 +262,11 @@ class Pipeline:
             for k in range(rc.max_iterations + 1):
                 t0 = time.perf_counter()
                 q = robot.q
-                points = self._points(scene)
+                T_world_cam = robot.camera_pose()
+                points = self._points(scene, T_world_cam)
                 record.q.append(q)
                 record.points.append(points)
-                record.T_world_cam.append(robot.camera_pose())
+                record.T_world_cam.append(T_world_cam)
                 s = feature.compute(p_i, points, p_d)
                 if s.shape != s_d.shape or not np.all(np.isfinite(s)):
                     raise DegenerateGeometryError(

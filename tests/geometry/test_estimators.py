@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from geometry_helpers import path_views, random_cameras, random_points, tensor_distance, views
+from geometry_helpers import path_views, random_points, tensor_distance, views
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.geometry import (
@@ -22,7 +22,6 @@ from uvservo.geometry import (
     trifocal_from_cameras,
     trifocal_from_fundamental,
     trifocal_linear,
-    trifocal_point_errors,
     trifocal_ransac,
     trifocal_refine,
 )

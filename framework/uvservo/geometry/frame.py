@@ -57,15 +57,16 @@ class ProjectiveFrame:
     initial: np.ndarray
     desired: np.ndarray
     rms_px: float
+    desired_points: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
-        # resection in the hot path: the normalization of the desired view,
-        # fixed once (current views stay in the same pixel range)
+        # resection in the hot path: the normalization of the desired view is
+        # fixed once (current views stay in its pixel range), and the rows of
+        # the DLT system that depend on the scene points alone are prebuilt
         _, H = hartley_normalization(self.desired_points)
         object.__setattr__(self, "_H", H)
         object.__setattr__(self, "_Hinv", np.linalg.inv(H))
-
-    desired_points: np.ndarray = None  # type: ignore[assignment]
+        object.__setattr__(self, "_template", _dlt_template(self.points))
 
     def camera(self, x: np.ndarray, visible: np.ndarray | None = None) -> np.ndarray:
         """Resect the camera ``(3, 4)`` of a view ``x (N, 2)`` (rows ``visible`` only).
@@ -73,26 +74,34 @@ class ProjectiveFrame:
         Unit Frobenius norm, signed by cheirality. Raises
         DegenerateGeometryError when the points do not determine it.
         """
-        X = self.points if visible is None else self.points[visible]
-        if visible is not None:
+        if visible is None:
+            X = self.points
+            A, Xr = self._template
+            A = A.copy()
+        else:
+            X = self.points[visible]
             x = x[visible]
+            A, Xr = _dlt_template(X)
         H = self._H
-        u = x[:, 0] * H[0, 0] + H[0, 2]
-        v = x[:, 1] * H[1, 1] + H[1, 2]
-        n = X.shape[0]
-        A = np.zeros((2 * n, 12))
-        A[0::2, 0:4] = X
-        A[0::2, 8:12] = -u[:, None] * X
-        A[1::2, 4:8] = X
-        A[1::2, 8:12] = -v[:, None] * X
-        _, sv, Vt = np.linalg.svd(A)
-        if not sv[10] > 1e-10 * sv[0]:
+        xn = x @ H[:2, :2].T + H[:2, 2]
+        A[:, 8:12] = -(xn.reshape(-1, 1) * Xr)
+        w, V = np.linalg.eigh(A.T @ A)
+        if not w[1] > 1e-20 * w[11]:
             raise DegenerateGeometryError(
-                f"the current view does not determine its camera (resection s11/s1 = {sv[10] / sv[0]:.2e})"
+                f"the current view does not determine its camera (resection eigenvalue ratio {w[1] / w[11]:.2e})"
             )
-        P = self._Hinv @ Vt[11].reshape(3, 4)
+        P = self._Hinv @ V[:, 0].reshape(3, 4)
         P /= np.linalg.norm(P)
         return P if float(np.sum(X @ P[2])) >= 0 else -P
+
+
+def _dlt_template(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The DLT rows ``(2N, 12)`` of scene points ``X (N, 4)`` without the image
+    terms, and ``X`` with every row repeated twice."""
+    A = np.zeros((2 * X.shape[0], 12))
+    A[0::2, 0:4] = X
+    A[1::2, 4:8] = X
+    return A, np.repeat(X, 2, axis=0)
 
 
 def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> ProjectiveFrame:

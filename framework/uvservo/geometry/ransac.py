@@ -16,13 +16,12 @@ from scipy.sparse import lil_matrix
 
 from uvservo.errors import DegenerateGeometryError
 
-from ._linalg import fundamental_raw, homogeneous
+from ._linalg import fundamental_raw, homogeneous, trifocal_raw
 from .linear import _linear_normalized, _pix, checked_views, design_matrix, normalize_views
 from .normalization import normalize_tensor
-from .sixpoint import _BF_IDX, _cameras_sorted, _prepare, _tensor_flat, _tensors
+from .sixpoint import _cameras_sorted, _prepare, _tensor_flat, _tensors
 from .transfer import _dehomogenize, _transfer_h
 from .trifocal import _cameras, transform_tensor
-from ._linalg import trifocal_raw
 
 __all__ = ["trifocal_ransac", "trifocal_refine", "trifocal_point_errors"]
 

@@ -35,7 +35,6 @@ from scipy.linalg.lapack import dgesdd
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_point_views, check_no_duplicates, check_not_collinear
-from ._linalg import trifocal_raw
 from .normalization import normalize_tensor
 
 __all__ = ["trifocal_six_point", "six_point_cameras", "select_trifocal_solution"]

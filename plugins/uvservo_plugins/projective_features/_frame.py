@@ -65,11 +65,15 @@ class FrameFeature(ProjectiveFeature):
             self._N_initial = self._N_current = np.eye(3)
         self.P_initial = self._N_initial @ frame.initial
         self.P_desired = self._N_current @ frame.desired
+        self.fix_frame()
         self.selected = None
         full_desired = self.values(self.P_desired)
         full_views = [self.values(self.camera(np.asarray(v, float))) for v in (initial, *auxiliary)]
         self.selected = self.select_elements([full_views[0], full_desired, *full_views[1:]])
         return full_desired[self.selected]
+
+    def fix_frame(self) -> None:
+        """Precompute what depends only on the fixed frame (hook for subclasses)."""
 
     def select_elements(self, full_views: list[np.ndarray]) -> np.ndarray:
         """Indices of the elements used as features, given every element in

@@ -61,7 +61,7 @@ class TrifocalFeature(FrameFeature):
                 raise DegenerateGeometryError(f"trifocal elements must be indices in 0..26, got {list(c.elements)}")
 
     def values(self, P_current):
-        T = trifocal_raw(self.P_initial, P_current, self.P_desired).reshape(27)
+        T = self._tensor_map @ P_current.reshape(12)
         return T / np.sqrt(T @ T)
 
     def select_elements(self, full_views):
@@ -77,8 +77,12 @@ class TrifocalFeature(FrameFeature):
     def start(self, initial, desired, auxiliary=()):
         self.fallbacks = 0
         self._previous = None
-        s_d = super().start(initial, desired, auxiliary)
-        return s_d
+        return super().start(initial, desired, auxiliary)
+
+    def fix_frame(self):
+        # T(P_i, P_c, P_d) is linear in P_c: a (27, 12) map, fixed for the run
+        basis = np.eye(12).reshape(12, 3, 4)
+        self._tensor_map = trifocal_raw(self.P_initial, basis, self.P_desired).reshape(12, 27).T
 
     def compute(self, initial, current, desired):
         if self.config.method == "resection":
