@@ -116,6 +116,18 @@ class RunConfig(BaseModel):
     explore_on_error_growth: bool = Field(
         False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
     )
+    path: Literal["none", "image-spiral"] = Field(
+        "none",
+        description=(
+            "'none': servo straight to s_desired (the paper's law); 'image-spiral': servo through "
+            "intermediate goals, the features of virtual views in which every point spirals from its "
+            "initial to its desired position about the fixed point of the views' 2D similarity"
+        ),
+    )
+    path_step_px: float = Field(10.0, gt=0, description="largest image motion of any point between intermediate goals")
+    path_gate_px: float = Field(
+        20.0, gt=0, description="the next intermediate goal is set once every point is this close to the current one"
+    )
     record_reference_jacobian: bool = Field(
         False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
     )

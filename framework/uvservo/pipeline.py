@@ -258,6 +258,8 @@ class Pipeline:
         within = 0
         e0 = None
         previous = np.inf
+        goal = _PathGoal(feature, p_i, p_d, s_d, rc) if rc.path != "none" else None
+        s_target = s_d if goal is None else goal.target
         try:
             for k in range(rc.max_iterations + 1):
                 t0 = time.perf_counter()
@@ -280,7 +282,10 @@ class Pipeline:
                 pixel_error = float(np.max(np.linalg.norm(points - p_d, axis=1)))
                 if progress:
                     progress.show(k, enorm, pixel_error)
-                within = within + 1 if pixel_error <= rc.tolerance_px else 0
+                if goal is not None and not goal.done:
+                    s_target = goal.advance(points, s)
+                    record.path_t.append(goal.t)
+                within = within + 1 if pixel_error <= rc.tolerance_px and (goal is None or goal.done) else 0
                 if within >= rc.settle_steps:
                     record.status, record.reason = "converged", f"image error {pixel_error:.3g} px <= {rc.tolerance_px} px"
                     break
@@ -303,7 +308,7 @@ class Pipeline:
                 if rc.record_reference_jacobian:
                     J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), feed=False)
                     record.nu.append(float(np.linalg.norm(J_r - J)))
-                qdot = self.control.velocity(s, s_d, J, J_d)
+                qdot = self.control.velocity(s, s_target, J, J_d)
                 if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):
                     raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
                 robot.apply_velocity(qdot, rc.dt_s)
@@ -330,6 +335,50 @@ def _registered_names(parts: dict[str, Any]) -> dict[str, str]:
 
     reg = default_registry()
     return {role: reg.name_of(COMPONENT_TABLES[role], type(obj)) or type(obj).__name__ for role, obj in parts.items()}
+
+
+class _PathGoal:
+    """Intermediate goals along an image-space path (``run.path``).
+
+    The goal is the feature vector of the virtual view ``x(t)``; ``t``
+    advances by one step once every current point is within
+    ``run.path_gate_px`` of the virtual view's, or once the error to the
+    goal stops falling (a virtual view need not be exactly reachable); at
+    ``t = 1`` the goal is ``s_desired`` itself.
+    """
+
+    def __init__(self, feature, initial, desired, s_desired, rc: RunConfig):
+        from uvservo.math.planning import SimilarityPath
+
+        self.feature, self.initial, self.desired, self.s_desired = feature, initial, desired, s_desired
+        self.path = SimilarityPath(initial, desired)
+        self.dt = 1.0 / self.path.steps_for(rc.path_step_px)
+        self.gate_px = rc.path_gate_px
+        self.t = 0.0
+        self.view = self.path(0.0)
+        self.target = self._features()
+        self.last_error = np.inf
+
+    @property
+    def done(self) -> bool:
+        return self.t >= 1.0
+
+    def _features(self) -> np.ndarray:
+        if self.done:
+            return self.s_desired
+        return self.feature.compute(self.initial, self.view, self.desired)
+
+    def advance(self, points: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The goal for a view with ``points (N, 2)`` and features ``s (M,)``."""
+        error = float(np.linalg.norm(s - self.target))
+        stalled = error > 0.99 * self.last_error
+        self.last_error = error
+        if stalled or float(np.max(np.linalg.norm(points - self.view, axis=1))) <= self.gate_px:
+            self.t = min(1.0, self.t + self.dt)
+            self.view = self.path(self.t)
+            self.target = self._features()
+            self.last_error = np.inf
+        return self.target
 
 
 class _Progress:

@@ -47,6 +47,7 @@ class RunRecord:
     step_time_s: list[float] = field(default_factory=list)
     nu: list[float] = field(default_factory=list)
     explorations: list[int] = field(default_factory=list)
+    path_t: list[float] = field(default_factory=list)
     s_desired: np.ndarray | None = None
     q_start: np.ndarray | None = None
     q_desired: np.ndarray | None = None
@@ -123,7 +124,7 @@ class RunRecord:
     def arrays(self) -> dict[str, np.ndarray]:
         """Per-step data stacked into arrays (step first)."""
         out: dict[str, np.ndarray] = {}
-        for name in ("q", "s", "error", "points", "qdot", "T_world_cam", "step_time_s", "nu", "explorations"):
+        for name in ("q", "s", "error", "points", "qdot", "T_world_cam", "step_time_s", "nu", "explorations", "path_t"):
             values = getattr(self, name)
             if values:
                 out[name] = np.asarray(values)

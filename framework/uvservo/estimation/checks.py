@@ -6,6 +6,8 @@ and the shape that came (``SingularJacobianError`` for an unusable seed).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from uvservo.errors import SingularJacobianError
@@ -16,10 +18,13 @@ __all__ = ["as_vector", "as_matrix", "as_sample_rows", "check_sizes", "check_see
 def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) -> np.ndarray:
     """``x`` as a float ``(size,)`` array, or ValueError naming expected vs got."""
     arr = np.asarray(x, dtype=float)
-    prefix = f"{where}: " if where else ""
     if arr.shape != (size,):
+        prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must have shape ({size},), got {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    # on the hot path of every estimator step: a finite dot product proves every entry finite;
+    # only a non-finite one (or an overflow) needs the elementwise test
+    if finite and not math.isfinite(arr @ arr) and not np.isfinite(arr).all():
+        prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must be finite, got {arr}")
     return arr
 
@@ -27,10 +32,11 @@ def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) 
 def as_matrix(x, shape: tuple[int, int], name: str, where: str = "", *, finite: bool = True) -> np.ndarray:
     """``x`` as a float array of ``shape``, or ValueError naming expected vs got."""
     arr = np.asarray(x, dtype=float)
-    prefix = f"{where}: " if where else ""
     if arr.shape != tuple(shape):
+        prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must have shape {tuple(shape)}, got {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    if finite and not np.isfinite(arr).all():
+        prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must be finite")
     return arr
 
@@ -44,7 +50,7 @@ def as_sample_rows(dq, ds, where: str = "") -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{prefix}dq must have shape (K, n), got {dq.shape}")
     if ds.ndim != 2 or ds.shape[0] != dq.shape[0]:
         raise ValueError(f"{prefix}ds must have shape ({dq.shape[0]}, M) to pair with dq {dq.shape}, got {ds.shape}")
-    if not (np.all(np.isfinite(dq)) and np.all(np.isfinite(ds))):
+    if not (np.isfinite(dq).all() and np.isfinite(ds).all()):
         raise ValueError(f"{prefix}dq and ds must be finite")
     return dq, ds
 

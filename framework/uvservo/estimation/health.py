@@ -17,8 +17,11 @@ estimator is re-initialised with :meth:`JacobianHealth.start`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import Field
+from scipy.linalg import lapack
 
 from uvservo.config import ComponentConfig
 
@@ -61,16 +64,44 @@ def relative_prediction_error(J: np.ndarray, dq: np.ndarray, ds: np.ndarray) -> 
 
     ``0`` when both are zero, ``inf`` when only ``ds`` is.
     """
-    resid = float(np.linalg.norm(ds - J @ dq))
-    norm = float(np.linalg.norm(ds))
+    return _relative_error(float(np.linalg.norm(ds - J @ dq)), float(np.linalg.norm(ds)))
+
+
+def _relative_error(resid: float, norm: float) -> float:
     if norm == 0.0:
         return 0.0 if resid == 0.0 else float("inf")
     return resid / norm
 
 
+#: a full-rank certificate (below) must show ``sigma_min / ||J||_F`` at least this
+#: far above ``rank_tol``; the Gram matrix it rests on is only accurate to ~1e-14
+_CERTIFICATE_MARGIN = 1e4
+
+
+def _full_rank_certified(J: np.ndarray, rank_tol: float) -> bool:
+    """True only if ``J (M, n)``, ``M >= n``, surely has all ``n`` singular values above ``rank_tol * sigma_max``.
+
+    ``J^T J = R^T R`` (Cholesky) and ``sigma_min(J) = 1 / ||R^-1||_2 >= 1 / ||R^-1||_F``,
+    ``sigma_max(J) <= ||J||_F``: a lower bound on ``sigma_min / sigma_max`` from
+    two tiny factorisations instead of an SVD. False means "not certified", and
+    the caller falls back to the SVD.
+    """
+    R, info = lapack.dpotrf(J.T @ J, lower=0, clean=1, overwrite_a=1)
+    if info != 0:
+        return False
+    Rinv, info = lapack.dtrtri(R, lower=0, overwrite_c=1)
+    if info != 0:
+        return False
+    bound = 1.0 / (math.sqrt(float(np.einsum("ij,ij->", Rinv, Rinv))) * math.sqrt(float(np.einsum("ij,ij->", J, J))))
+    return bound > _CERTIFICATE_MARGIN * max(rank_tol, 1e-10)
+
+
 def jacobian_rank(J: np.ndarray, rank_tol: float = 1e-10) -> int:
     """Singular values of a finite ``J (M, n)`` above ``rank_tol * sigma_max``."""
-    sv = np.linalg.svd(np.asarray(J, dtype=float), compute_uv=False)
+    J = np.asarray(J, dtype=float)
+    if J.ndim == 2 and J.shape[0] >= J.shape[1] > 0 and _full_rank_certified(J, rank_tol):
+        return J.shape[1]
+    sv = np.linalg.svd(J, compute_uv=False)
     return int(np.sum(sv > rank_tol * sv[0])) if sv.size and sv[0] > 0 else 0
 
 
@@ -83,9 +114,9 @@ def jacobian_validity(J: np.ndarray, rank_tol: float = 1e-10, min_rank: int | No
     J = np.asarray(J, dtype=float)
     if J.ndim != 2:
         return f"shape {J.shape} is not (M, n)"
-    if not np.all(np.isfinite(J)):
+    if not np.isfinite(J).all():
         return "estimate is not finite"
-    if not np.any(J):
+    if not J.any():
         return "estimate is all zero"
     need = min(J.shape) if min_rank is None else int(min_rank)
     rank = jacobian_rank(J, rank_tol)
@@ -183,9 +214,11 @@ class JacobianHealth:
         Call before updating ``J`` with that sample. Returns the relative
         prediction error, or None when the sample is too small to judge.
         """
-        if float(np.linalg.norm(ds)) <= self.min_feature_step:
+        norm = math.sqrt(float(ds @ ds))
+        if norm <= self.min_feature_step:
             return None
-        err = relative_prediction_error(J, dq, ds)
+        r = ds - J @ dq
+        err = _relative_error(math.sqrt(float(r @ r)), norm)
         self.last_error = err
         if self.max_relative_error is None:
             return err

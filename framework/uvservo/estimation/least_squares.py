@@ -11,6 +11,10 @@ every direction the samples do not excite (``J`` keeps the prior there) and,
 with ``mu = 0``, the fit is exact along the excited directions (the
 minimum-norm correction); ``mu > 0`` shrinks the correction along weakly
 excited directions by ``sigma^2 / (sigma^2 + mu)``.
+
+The public functions check their inputs; the estimator components, which
+check ``q`` and ``s`` once per step, call the unchecked ``_``-prefixed
+kernels underneath them.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
 
@@ -121,53 +126,134 @@ def solve_jacobian_lstsq(
     dq, ds = as_sample_rows(dq, ds, "solve_jacobian_lstsq")
     K, n = dq.shape
     M = ds.shape[1]
-    w = np.ones(K) if weights is None else as_vector(weights, K, "weights", "solve_jacobian_lstsq")
-    if np.any(w < 0):
+    w = None if weights is None else as_vector(weights, K, "weights", "solve_jacobian_lstsq")
+    if w is not None and np.any(w < 0):
         raise ValueError("solve_jacobian_lstsq: weights must be nonnegative")
     J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_lstsq")
     if not (regularization >= 0 and np.isfinite(regularization)):
         raise ValueError(f"solve_jacobian_lstsq: regularization must be finite and >= 0, got {regularization}")
+    return _solve_lstsq(dq, ds, w, J0, float(regularization), bool(fit_offset), float(rcond))
 
-    wsum = float(w.sum())
-    offset = None
-    if fit_offset and wsum > 0:
+
+# ---------------------------------------------------------------- unchecked kernels
+#
+# Shared by solve_jacobian_lstsq, the IRLS of robust.py and the estimator
+# components. Inputs are finite float arrays of matching shapes; ``w`` None
+# means unit weights (and skips every multiplication by them).
+
+
+def _centre(dq, ds, w, fit_offset):
+    """``dq_fit, ds_fit, mean_q, mean_s``: the (weighted-)mean-centred samples when ``fit_offset``."""
+    if not fit_offset or dq.shape[0] == 0:
+        return dq, ds, None, None
+    if w is None:
+        mean_q = dq.sum(axis=0) / dq.shape[0]
+        mean_s = ds.sum(axis=0) / dq.shape[0]
+    else:
+        wsum = float(w.sum())
+        if not wsum > 0:
+            return dq, ds, None, None
         mean_q = (w @ dq) / wsum
         mean_s = (w @ ds) / wsum
-        dq_fit, ds_fit = dq - mean_q, ds - mean_s
-    else:
-        dq_fit, ds_fit = dq, ds
+    return dq - mean_q, ds - mean_s, mean_q, mean_s
 
-    sw = np.sqrt(w)[:, None]
-    A = sw * dq_fit
-    B = sw * (ds_fit - dq_fit @ J0.T)
+
+def _svd(A):
+    """Thin SVD ``A = U diag(sigma) Vt`` of a ``(K, n)`` array: ``Ut (r, K)``, ``sigma (r,)``, ``V (n, r)``."""
+    # LAPACK on A^T (Fortran-ordered view, no copy) and without numpy.linalg's per-call
+    # overhead, which dominates at these sizes: A^T = V diag(sigma) U^T
+    V, sigma, Ut, info = lapack.dgesdd(A.T, full_matrices=0)
+    if info != 0:
+        U, sigma, Vt = np.linalg.svd(A, full_matrices=False)  # raises LinAlgError if it fails too
+        return U.T, sigma, Vt.T
+    return Ut, sigma, V
+
+
+def _singular_values(A):
+    """Singular values ``(min(K, n),)`` of a ``(K, n)`` array, descending."""
+    if A.shape[0] == 0:
+        return np.zeros(0)
+    _, sigma, _, info = lapack.dgesvd(A.T, compute_uv=0)
+    if info != 0:
+        return np.linalg.svd(A, compute_uv=False)
+    return sigma
+
+
+def _svd_correction(A, B, regularization, rcond):
+    """``D (n, M)`` minimising ``||B - A D||_F^2 + mu ||D||_F^2`` (minimum-norm for ``mu = 0``), and ``sigma``."""
+    Ut, sigma, V = _svd(A)
+    smax = float(sigma[0]) if sigma.size else 0.0
+    if regularization > 0:
+        f = sigma / (sigma * sigma + regularization)
+    else:
+        keep = sigma > rcond * smax if smax > 0 else np.zeros_like(sigma, dtype=bool)
+        f = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
+    return (V * f) @ (Ut @ B), sigma
+
+
+#: The regularised normal equations are solved by Cholesky only when ``mu`` is at
+#: least this fraction of ``trace(A^T A)``: their condition number is then at most
+#: ~1e8, so they lose no more than ~1e-8 relative (usually ~1e-14); weaker
+#: regularisation goes through the SVD.
+_NORMAL_EQUATIONS_MIN_RELATIVE_MU = 1e-8
+
+
+def _normal_correction(A, B, regularization):
+    """As :func:`_svd_correction` for ``mu > 0``, through the ``(n, n)`` normal equations.
+
+    ``(A^T A + mu I) D = A^T B`` by Cholesky; None when that is not numerically
+    safe (``mu`` too small against ``A^T A``, or the factorisation fails).
+    """
+    G = A.T @ A
+    trace = float(np.trace(G))
+    if not regularization >= _NORMAL_EQUATIONS_MIN_RELATIVE_MU * trace:
+        return None
+    G.flat[:: G.shape[0] + 1] += regularization
+    R, info = lapack.dpotrf(G, lower=0, clean=0, overwrite_a=1)
+    if info != 0:
+        return None
+    # (B^T A)^T is Fortran-ordered, which dpotrs takes without a copy
+    D, info = lapack.dpotrs(R, (B.T @ A).T, lower=0, overwrite_b=1)
+    return D if info == 0 else None
+
+
+def _diagnostics(A_sigma, n, K_used, resid, w, wsum, rcond, offset):
     sv = np.zeros(n)
+    sv[: A_sigma.size] = A_sigma
+    smax = float(sv[0]) if n else 0.0
+    rank = int(np.count_nonzero(sv > rcond * smax)) if smax > 0 else 0
+    condition = float(sv[0] / sv[-1]) if rank == n else float("inf")
+    if wsum > 0:
+        sq = np.einsum("km,km->k", resid, resid)
+        rms = float(np.sqrt((sq.sum() if w is None else w @ sq) / wsum))
+    else:
+        rms = 0.0
+    return LstsqDiagnostics(
+        n_samples=K_used, singular_values=sv, condition=condition, rank=rank, residual_rms=rms, offset=offset
+    )
+
+
+def _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
+    """Unchecked :func:`solve_jacobian_lstsq`: ``w (K,)`` or None (unit weights), ``J0 (M, n)``."""
+    K, n = dq.shape
+    dq_fit, ds_fit, mean_q, mean_s = _centre(dq, ds, w, fit_offset)
+    if w is None:
+        A = dq_fit
+        B = ds_fit - dq_fit @ J0.T
+        wsum = float(K)
+        K_used = K
+    else:
+        sw = np.sqrt(w)[:, None]
+        A = sw * dq_fit
+        B = sw * (ds_fit - dq_fit @ J0.T)
+        wsum = float(w.sum())
+        K_used = int(np.count_nonzero(w))
     if K > 0:
-        U, sigma, Vt = np.linalg.svd(A, full_matrices=False)
-        sv[: sigma.size] = sigma
-        smax = float(sigma[0]) if sigma.size else 0.0
-        if regularization > 0:
-            f = sigma / (sigma * sigma + regularization)
-        else:
-            keep = sigma > rcond * smax if smax > 0 else np.zeros_like(sigma, dtype=bool)
-            f = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
-        correction = (Vt.T * f) @ (U.T @ B)  # (n, M)
+        correction, sigma = _svd_correction(A, B, regularization, rcond)
         J = J0 + correction.T
     else:
-        smax = 0.0
+        sigma = np.zeros(0)
         J = J0.copy()
-
-    rank = int(np.sum(sv > rcond * smax)) if smax > 0 else 0
-    condition = float(sv[0] / sv[-1]) if rank == n else float("inf")
     resid = ds_fit - dq_fit @ J.T
-    if fit_offset and wsum > 0:
-        offset = mean_s - J @ mean_q
-    rms = float(np.sqrt((w @ np.einsum("km,km->k", resid, resid)) / wsum)) if wsum > 0 else 0.0
-    diag = LstsqDiagnostics(
-        n_samples=int(np.count_nonzero(w)),
-        singular_values=sv,
-        condition=condition,
-        rank=rank,
-        residual_rms=rms,
-        offset=offset,
-    )
-    return J, diag
+    offset = mean_s - J @ mean_q if mean_q is not None else None
+    return J, _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset)

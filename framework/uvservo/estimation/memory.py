@@ -70,6 +70,7 @@ class SampleMemory:
         self._first = count
         self._tree: cKDTree | None = None
         self._tree_seq = np.empty(0, dtype=np.int64)
+        self._tree_slots = np.empty(0, dtype=np.int64)
         self._tree_upto = count
         self.rebuilds = 0
 
@@ -90,6 +91,10 @@ class SampleMemory:
         """Store a sample ``q (n,)`` rad, ``s (M,)``; return its sequence number."""
         q = as_vector(q, self.n_joints, "q", "SampleMemory.add")
         s = as_vector(s, self.n_features, "s", "SampleMemory.add")
+        return self._add(q, s)
+
+    def _add(self, q: np.ndarray, s: np.ndarray) -> int:
+        """:meth:`add` for an already checked sample."""
         seq = self._count
         slot = seq % self.capacity
         self._q[slot] = q
@@ -108,8 +113,9 @@ class SampleMemory:
     def _rebuild(self) -> None:
         seqs = np.arange(self.oldest, self._count, dtype=np.int64)
         self._tree_seq = seqs
+        self._tree_slots = seqs % self.capacity
         self._tree_upto = self._count
-        self._tree = cKDTree(self._q[seqs % self.capacity].copy()) if seqs.size else None
+        self._tree = cKDTree(self._q[self._tree_slots]) if seqs.size else None
         self.rebuilds += 1
 
     # ------------------------------------------------------------ reading
@@ -123,7 +129,7 @@ class SampleMemory:
                 f"got values in [{seqs.min()}, {seqs.max()}]"
             )
         slots = seqs % self.capacity
-        return self._q[slots].copy(), self._s[slots].copy()
+        return self._q[slots], self._s[slots]  # fancy indexing copies
 
     def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """All live samples in insertion order: ``seqs (P,)``, ``Q (P, n)``, ``S (P, M)``."""
@@ -143,22 +149,41 @@ class SampleMemory:
         q_c = as_vector(q_c, self.n_joints, "q_c", "SampleMemory.query")
         if not radius > 0:
             raise ValueError(f"SampleMemory.query: radius must be > 0, got {radius}")
-        oldest = self.oldest
-        parts = []
-        if self._tree is not None:
-            idx = self._tree.query_ball_point(q_c, radius * (1.0 + _RADIUS_SLACK))
-            if idx:
-                cand = self._tree_seq[np.asarray(idx, dtype=np.int64)]
-                parts.append(cand[cand >= oldest])
-        parts.append(np.arange(max(self._tree_upto, oldest), self._count, dtype=np.int64))
-        cand = np.concatenate(parts) if len(parts) > 1 else parts[0]
-        if cand.size == 0:
-            return cand
-        d = np.linalg.norm(self._q[cand % self.capacity] - q_c, axis=1)
-        return np.sort(cand[d < radius])
+        return self._neighbourhood(q_c, radius)[0]
 
     def neighbours(self, q_c: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``seqs (K,)``, ``Q (K, n)``, ``S (K, M)`` of the samples within ``radius`` of ``q_c``."""
-        seqs = self.query(q_c, radius)
-        Q, S = self.get(seqs)
-        return seqs, Q, S
+        q_c = as_vector(q_c, self.n_joints, "q_c", "SampleMemory.neighbours")
+        if not radius > 0:
+            raise ValueError(f"SampleMemory.neighbours: radius must be > 0, got {radius}")
+        seqs, slots, _ = self._neighbourhood(q_c, radius)
+        return seqs, self._q[slots], self._s[slots]
+
+    def _neighbourhood(self, q_c: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unchecked query: ascending ``seqs (K,)``, their ring ``slots (K,)`` and ``||q_c - q_p|| (K,)``."""
+        oldest = self._count - self.capacity
+        if self._first > oldest:
+            oldest = self._first
+        start = self._tree_upto if self._tree_upto > oldest else oldest
+        recent = np.arange(start, self._count, dtype=np.int64)
+        if self._tree is not None:
+            # sorted indices into the tree's (ascending) sequence numbers, all below the recent ones
+            idx = self._tree.query_ball_point(q_c, radius * (1.0 + _RADIUS_SLACK), return_sorted=True)
+            if idx:
+                seqs = self._tree_seq[idx]
+                slots = self._tree_slots[idx]
+                if seqs[0] < oldest:
+                    live = seqs >= oldest
+                    seqs, slots = seqs[live], slots[live]
+                if recent.size:
+                    seqs = np.concatenate((seqs, recent))
+                    slots = np.concatenate((slots, recent % self.capacity))
+            else:
+                seqs, slots = recent, recent % self.capacity
+        else:
+            seqs, slots = recent, recent % self.capacity
+        diff = self._q[slots] - q_c
+        # the same arithmetic as np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
+        d = np.sqrt(np.add.reduce(diff * diff, axis=1))
+        keep = d < radius
+        return seqs[keep], slots[keep], d[keep]

@@ -5,6 +5,11 @@ residual norms ``e_k = ||ds_k - J dq_k - c||``: a whole sample is an inlier
 or an outlier, not single feature components. The residual scale is the
 MAD of the residual norms about zero, ``1.4826 median_k e_k`` (norms of
 zero-mean residuals are centred at 0), re-estimated every iteration.
+
+The iterations solve the weighted fit through the ``(n, n)`` regularised
+normal equations when that is numerically safe (see
+:mod:`~uvservo.estimation.least_squares`); only the final fit's
+diagnostics need the singular values.
 """
 
 from __future__ import annotations
@@ -15,7 +20,15 @@ from typing import Literal
 import numpy as np
 
 from uvservo.estimation.checks import as_matrix, as_sample_rows
-from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq
+from uvservo.estimation.least_squares import (
+    LstsqDiagnostics,
+    _centre,
+    _diagnostics,
+    _normal_correction,
+    _singular_values,
+    _solve_lstsq,
+    _svd_correction,
+)
 
 __all__ = [
     "HUBER_TUNING",
@@ -40,7 +53,7 @@ def huber_weights(u: np.ndarray, c: float = HUBER_TUNING) -> np.ndarray:
     a = np.abs(np.asarray(u, dtype=float))
     if not c > 0:
         raise ValueError(f"huber_weights: c must be > 0, got {c}")
-    return np.where(a <= c, 1.0, c / np.maximum(a, c))
+    return _huber(a, c)
 
 
 def tukey_weights(u: np.ndarray, c: float = TUKEY_TUNING) -> np.ndarray:
@@ -48,8 +61,7 @@ def tukey_weights(u: np.ndarray, c: float = TUKEY_TUNING) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if not c > 0:
         raise ValueError(f"tukey_weights: c must be > 0, got {c}")
-    t = np.clip(1.0 - (u / c) ** 2, 0.0, None)
-    return t * t
+    return _tukey(u, c)
 
 
 def mad_scale(residual_norms: np.ndarray, min_scale: float = 0.0) -> float:
@@ -57,10 +69,46 @@ def mad_scale(residual_norms: np.ndarray, min_scale: float = 0.0) -> float:
     e = np.abs(np.asarray(residual_norms, dtype=float))
     if e.size == 0:
         return float(min_scale)
-    return max(_MAD_TO_SIGMA * float(np.median(e)), float(min_scale))
+    return max(_MAD_TO_SIGMA * _median(e), float(min_scale))
 
 
-_WEIGHTS = {"huber": (huber_weights, HUBER_TUNING), "tukey": (tukey_weights, TUKEY_TUNING)}
+def _huber(a, c):
+    """Huber weights of ``|u|`` (unchecked)."""
+    return np.where(a <= c, 1.0, c / np.maximum(a, c))
+
+
+def _tukey(u, c):
+    """Tukey weights of ``u`` (unchecked)."""
+    t = u / c
+    t *= t
+    np.subtract(1.0, t, out=t)
+    np.maximum(t, 0.0, out=t)
+    t *= t
+    return t
+
+
+def _median(x):
+    """``np.median`` of a finite, nonempty 1-D array, without its generic machinery."""
+    k = x.size
+    h = k // 2
+    if k % 2:
+        return float(np.partition(x, h)[h])
+    p = np.partition(x, (h - 1, h))
+    return float((p[h - 1] + p[h]) / 2.0)
+
+
+def _median_rows(X):
+    """``np.median(X, axis=0)`` of a finite ``(K, M)`` array, ``K >= 1``."""
+    k = X.shape[0]
+    h = k // 2
+    if k % 2:
+        return np.partition(X, h, axis=0)[h]
+    p = np.partition(X, (h - 1, h), axis=0)
+    return (p[h - 1] + p[h]) / 2.0
+
+
+# the kernels take |u| for huber (the residual norms are nonnegative already)
+_WEIGHTS = {"huber": (_huber, HUBER_TUNING), "tukey": (_tukey, TUKEY_TUNING)}
 
 
 @dataclass(frozen=True)
@@ -96,7 +144,7 @@ class RobustDiagnostics:
 def _residual_norms(dq, ds, J, offset):
     r = ds - dq @ J.T
     if offset is not None:
-        r = r - offset
+        r -= offset
     return np.sqrt(np.einsum("km,km->k", r, r))
 
 
@@ -159,23 +207,64 @@ def solve_jacobian_irls(
         raise ValueError(f"solve_jacobian_irls: max_iterations must be >= 1, got {max_iterations}")
     if tuning_constant is not None and not tuning_constant > 0:
         raise ValueError(f"solve_jacobian_irls: tuning_constant must be > 0, got {tuning_constant}")
+    if J_init is not None:
+        J_init = as_matrix(J_init, (M, n), "J_init", "solve_jacobian_irls")
+    J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_irls")
+    if not (regularization >= 0 and np.isfinite(regularization)):
+        raise ValueError(f"solve_jacobian_irls: regularization must be finite and >= 0, got {regularization}")
+    return _solve_irls(
+        dq, ds, loss, tuning_constant, int(max_iterations), tol, J_init, J0, float(regularization),
+        bool(fit_offset), min_scale, max_scale,
+    )
+
+
+def _weighted_fit(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
+    """``J, offset`` of the weighted fit (no diagnostics); ``w`` has a positive entry."""
+    dq_fit, ds_fit, mean_q, mean_s = _centre(dq, ds, w, fit_offset)
+    sw = np.sqrt(w)[:, None]
+    A = sw * dq_fit
+    B = sw * (ds_fit - dq_fit @ J0.T)
+    D = _normal_correction(A, B, regularization) if regularization > 0 else None
+    if D is None:
+        D, _ = _svd_correction(A, B, regularization, rcond)
+    J = J0 + D.T
+    offset = mean_s - J @ mean_q if mean_q is not None else None
+    return J, offset
+
+
+def _fit_diagnostics(dq, ds, w, J, offset, fit_offset, rcond=1e-10):
+    """What :func:`~uvservo.estimation.least_squares.solve_jacobian_lstsq` reports for the weighted fit ``J``."""
+    n = dq.shape[1]
+    dq_fit, ds_fit, _, _ = _centre(dq, ds, w, fit_offset)
+    sigma = _singular_values(np.sqrt(w)[:, None] * dq_fit)
+    resid = ds_fit - dq_fit @ J.T
+    return _diagnostics(sigma, n, int(np.count_nonzero(w)), resid, w, float(w.sum()), rcond, offset)
+
+
+def _solve_irls(
+    dq, ds, loss, tuning_constant, max_iterations, tol, J_init, J0, regularization, fit_offset,
+    min_scale=None, max_scale=None,
+):
+    """Unchecked :func:`solve_jacobian_irls`; ``J0 (M, n)`` is the prior (zeros for none)."""
+    K = dq.shape[0]
     if min_scale is None:
         norms = np.sqrt(np.einsum("km,km->k", ds, ds))
-        min_scale = 1e-9 * float(np.median(norms)) if K else 0.0
+        min_scale = 1e-9 * _median(norms) if K else 0.0
         min_scale = max(min_scale, 1e-300)
-    common = dict(J_prior=J_prior, regularization=regularization, fit_offset=fit_offset)
 
     if J_init is None:
-        J, fit = solve_jacobian_lstsq(dq, ds, **common)
+        J, fit = _solve_lstsq(dq, ds, None, J0, regularization, fit_offset)
         offset = fit.offset
     else:
-        J = as_matrix(J_init, (M, n), "J_init", "solve_jacobian_irls").copy()
-        offset = np.median(ds - dq @ J.T, axis=0) if (fit_offset and K) else None
+        J = np.array(J_init, dtype=float, copy=True)
+        offset = _median_rows(ds - dq @ J.T) if (fit_offset and K) else None
         fit = None
 
     stages = ["huber", "tukey"] if (loss == "tukey" and J_init is None) else [loss]
     w = np.ones(K)
+    w_fit = None  # weights of the last weighted solve, whose diagnostics are reported
     scale = float(min_scale)
+    cap = None if max_scale is None else max(max_scale, min_scale)
     total = 0
     converged = False
     for stage in stages:
@@ -185,20 +274,22 @@ def solve_jacobian_irls(
         for _ in range(max_iterations):
             total += 1
             e = _residual_norms(dq, ds, J, offset)
-            scale = mad_scale(e, min_scale)
-            if max_scale is not None:
-                scale = min(scale, max(max_scale, min_scale))
+            scale = max(_MAD_TO_SIGMA * _median(e), float(min_scale)) if K else float(min_scale)
+            if cap is not None:
+                scale = min(scale, cap)
             w = weight_fn(e / scale, c)
-            if not np.any(w > 0):
+            if not (w > 0).any():
                 # every sample rejected: nothing to fit, keep the current J
                 break
-            J_new, fit = solve_jacobian_lstsq(dq, ds, weights=w, **common)
-            offset = fit.offset
+            J_new, offset = _weighted_fit(dq, ds, w, J0, regularization, fit_offset)
+            w_fit = w
             step = float(np.linalg.norm(J_new - J))
             J = J_new
             if step <= tol * (1.0 + float(np.linalg.norm(J))):
                 converged = True
                 break
-    if fit is None:
-        J, fit = solve_jacobian_lstsq(dq, ds, weights=w, **common)
+    if w_fit is not None:
+        fit = _fit_diagnostics(dq, ds, w_fit, J, offset, fit_offset)
+    elif fit is None:
+        J, fit = _solve_lstsq(dq, ds, w, J0, regularization, fit_offset)
     return J, RobustDiagnostics(fit=fit, weights=w, scale=scale, iterations=total, converged=converged)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -10,7 +11,7 @@ from pydantic import Field, model_validator
 from uvservo.errors import ConfigError, SingularJacobianError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
 from uvservo.estimation.health import HealthConfig, JacobianHealth, jacobian_validity
-from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq
+from uvservo.estimation.least_squares import LstsqDiagnostics, _solve_lstsq
 from uvservo.estimation.memory import SampleMemory
 from uvservo.interfaces import JacobianEstimator
 
@@ -121,25 +122,30 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
     # ------------------------------------------------------------ fitting
 
     def _solve(self, dq: np.ndarray, ds: np.ndarray, prior: np.ndarray, fit_offset: bool):
-        """Fit ``J`` to neighbour differences; subclasses change the cost."""
-        return solve_jacobian_lstsq(
-            dq, ds, J_prior=prior, regularization=self.config.regularization_rad2, fit_offset=fit_offset
-        )
+        """Fit ``J`` to neighbour differences; subclasses change the cost.
+
+        ``dq (K, n)`` and ``ds (K, M)`` are finite (checked on the way in) and
+        ``prior (M, n)`` is the current or exploratory estimate.
+        """
+        return _solve_lstsq(dq, ds, None, prior, self.config.regularization_rad2, fit_offset)
 
     def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""
-        _, Q, S = self._memory.neighbours(q_c, self.config.radius_rad)
-        dq = q_c - Q
-        informative = np.linalg.norm(dq, axis=1) > self.config.min_joint_step_rad
-        if int(informative.sum()) < self.config.min_neighbours:
+        c = self.config
+        memory = self._memory
+        _, slots, dist = memory._neighbourhood(q_c, c.radius_rad)
+        # ||q_c - q_p|| as the memory measured it; the query sample itself is at 0
+        informative = dist > c.min_joint_step_rad
+        n_informative = int(np.count_nonzero(informative))
+        if n_informative < c.min_neighbours:
             return None, None
-        fit_offset = s_c is None or self.config.anchor == "affine"
-        if s_c is None:
-            s_c = np.zeros(self._m)  # absorbed by the intercept
-        ds = s_c - S
-        if not fit_offset:
-            dq, ds = dq[informative], ds[informative]
-        prior = self._J if self.config.prior == "previous" else self._J_explore
+        fit_offset = s_c is None or c.anchor == "affine"
+        if not fit_offset and n_informative < slots.size:
+            slots = slots[informative]
+        dq = q_c - memory._q[slots]
+        # with an intercept, s_c is absorbed by it: fit to -S
+        ds = -memory._s[slots] if s_c is None else s_c - memory._s[slots]
+        prior = self._J if c.prior == "previous" else self._J_explore
         return self._solve(dq, ds, prior, fit_offset)
 
     # ------------------------------------------------------------ interface
@@ -150,14 +156,15 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
         where = f"{type(self).__name__}.update"
         q = as_vector(q, n, "q", where)
         s = as_vector(s, m, "s", where)
-        prev = self._memory.last()
-        self._memory.add(q, s)
+        memory = self._memory
+        if self._J is not None and len(memory):
+            slot = (memory.next_seq - 1) % memory.capacity
+            dq = q - memory._q[slot]
+            if math.sqrt(float(dq @ dq)) > self.config.min_joint_step_rad:
+                self._health.observe(self._J, dq, s - memory._s[slot])
+        memory._add(q, s)
         if self._J is None:
             return
-        if prev is not None:
-            dq = q - prev[0]
-            if float(np.linalg.norm(dq)) > self.config.min_joint_step_rad:
-                self._health.observe(self._J, dq, s - prev[1])
         J_new, diag = self._fit(q, s)
         self._q_at = q
         if J_new is not None:
@@ -178,7 +185,7 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
                 f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
                 "exploratory Jacobian (eq. 7-8) first"
             )
-        if self._q_at is None or np.array_equal(q, self._q_at):
+        if self._q_at is None or (q == self._q_at).all():
             return self._J.copy()
         # away from the newest sample there is no s(q): fit an affine model over N(q)
         J_here, _ = self._fit(q, None)

@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from uvservo.estimation.robust import solve_jacobian_irls
+from uvservo.estimation.robust import _solve_irls
 from uvservo_plugins.jacobian_estimators.least_squares import (
     LeastSquaresJacobianEstimator,
     LeastSquaresJacobianEstimatorConfig,
@@ -65,16 +65,18 @@ class RobustJacobianEstimator(LeastSquaresJacobianEstimator):
         cap = None
         if c.max_scale_growth is not None and self._scale is not None:
             cap = c.max_scale_growth * self._scale
-        J, diag = solve_jacobian_irls(
+        # the unchecked kernel of solve_jacobian_irls: the samples and the prior are checked already
+        J, diag = _solve_irls(
             dq,
             ds,
-            loss=c.loss,
-            tuning_constant=c.tuning_constant,
-            max_iterations=c.irls_iterations,
-            J_init=prior,
-            J_prior=prior,
-            regularization=c.regularization_rad2,
-            fit_offset=fit_offset,
+            c.loss,
+            c.tuning_constant,
+            c.irls_iterations,
+            1e-9,
+            prior,
+            prior,
+            c.regularization_rad2,
+            fit_offset,
             max_scale=cap,
         )
         # Only a fit with spare inliers measures the scale (an exactly determined fit has

@@ -1,0 +1,376 @@
+"""Compare the projective feature types on the paper's experiments B-F.
+
+Run::
+
+    python examples/compare_features.py                            # print the table
+    python examples/compare_features.py --out docs/features.md     # write the doc page
+    python examples/compare_features.py --plot runs/features       # also save figures
+
+Each run is a paper experiment config (``examples/configs/trifocal_{b..f}.toml``:
+least-squares Jacobian estimator, proportional law, ``run.seed = 0``; F with
+its config's ``beta = 0.05``) with ``feature.name`` overridden to
+``trifocal``, ``epipolar``, ``homography`` or ``image-points``. Every run is
+deterministic; all twenty take a few seconds. ``--plot DIR`` needs
+matplotlib and writes ``DIR/features_<experiment>.png``: the camera-centre
+trajectory (world x-y-z, metres) and the feature and image errors against
+the iteration, one curve per feature type.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "EXPERIMENTS",
+    "FEATURES",
+    "FEATURE_NOTES",
+    "Run",
+    "run_one",
+    "run_all",
+    "unlimited_reruns",
+    "markdown_table",
+    "failures",
+    "plot",
+    "doc_page",
+    "main",
+]
+
+CONFIGS = Path(__file__).resolve().parent / "configs"
+COMMAND = "python examples/compare_features.py --out docs/features.md"
+
+#: (label, config stem, overrides)
+EXPERIMENTS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("B", "trifocal_b", ()),
+    ("C", "trifocal_c", ()),
+    ("D", "trifocal_d", ()),
+    ("E", "trifocal_e", ()),
+    ("F", "trifocal_f", ()),
+)
+
+FEATURES = ("trifocal", "epipolar", "homography", "image-points")
+
+#: what each built-in feature is, from its docstring
+FEATURE_NOTES: dict[str, str] = {
+    "trifocal": (
+        "the paper's feature: the 27 elements of the trifocal tensor `T(initial, current, desired)` in pixel "
+        "coordinates, unit Frobenius norm, sign fixed by cheirality, vectorised as `T.reshape(27)` "
+        "(`T[i, j, k] = T_i^{jk}`). `s_desired = T(initial, desired, desired)`, taken from the teaching frame "
+        "(six points in two views do not determine it)."
+    ),
+    "epipolar": (
+        "the two fundamental matrices and four epipoles of the pairs (initial, current) and (current, desired): "
+        "`s = [vec F(i, c), vec F(c, d), e_i(c), e_c(i), e_c(d), e_d(c)]` (30 elements), in pixels, "
+        "cheirality-signed and *not* normalised, since `F(c, d)` and the epipoles of (c, d) vanish at the goal."
+    ),
+    "homography": (
+        "`vec H` (9 elements) of the homography from the current to the desired view induced by the virtual "
+        "plane through three of the scene points (so the target need not be planar), unit Frobenius norm; at "
+        "the goal `H = I / sqrt(3)`."
+    ),
+    "image-points": (
+        "the classical uncalibrated image-based feature: the stacked pixel coordinates "
+        "`[u1, v1, u2, v2, ...]` (12 elements for six points) of the current view. It needs no projective "
+        "frame."
+    ),
+}
+
+
+@dataclass
+class Run:
+    """The measured outcome of one run, with its trajectories for plotting."""
+
+    experiment: str
+    component: str
+    status: str
+    reason: str
+    iterations: int
+    explorations: int
+    position_error_mm: float
+    rotation_error_deg: float
+    max_retreat_m: float
+    points_left_image: bool
+    centres: np.ndarray = field(repr=False)  # (K, 3) camera centres, world, m
+    feature_error: np.ndarray = field(repr=False)  # (K,) |s - s_d| / |s_0 - s_d|
+    image_error_px: np.ndarray = field(repr=False)  # (K,) largest point distance to its goal, px (NaN if lost)
+    goal: np.ndarray = field(repr=False)  # (3,) desired camera centre
+
+
+def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, configs: Path = CONFIGS) -> Run:
+    """Run config ``stem`` with ``overrides`` and ``feature.name=feature``."""
+    import uvservo
+    from uvservo import Pipeline
+
+    config = uvservo.load_config(configs / f"{stem}.toml", ["run.progress=false", *overrides, f"feature.name={feature}"])
+    record = Pipeline.from_config(config).run(config.scenario)
+    nan3 = np.full(3, np.nan)
+    centres = np.array([T[:3, 3] for T in record.T_world_cam]).reshape(-1, 3)
+    enorm = np.array([np.linalg.norm(e) for e in record.error])
+    rel = enorm / enorm[0] if enorm.size and enorm[0] > 0 else enorm
+    if record.points_desired is not None:
+        image = np.array([np.max(np.linalg.norm(p - record.points_desired, axis=1)) for p in record.points])
+    else:
+        image = np.array([])
+    return Run(
+        experiment=label,
+        component=feature,
+        status=record.status,
+        reason=record.reason,
+        iterations=record.iterations,
+        explorations=len(record.explorations),
+        position_error_mm=1e3 * record.final_position_error_m,
+        rotation_error_deg=record.final_rotation_error_deg,
+        max_retreat_m=record.max_retreat_m,
+        points_left_image=record.points_left_image,
+        centres=centres,
+        feature_error=rel,
+        image_error_px=image,
+        goal=record.T_world_cam_desired[:3, 3] if record.T_world_cam_desired is not None else nan3,
+    )
+
+
+def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -> list[Run]:
+    """Every (experiment, feature) pair, experiments outermost."""
+    runs = []
+    for label, stem, overrides in EXPERIMENTS:
+        for feature in features:
+            run = run_one(label, stem, overrides, feature, configs)
+            if verbose:
+                print(f"  {label} {feature:<13} {run.status}", file=sys.stderr)
+            runs.append(run)
+    return runs
+
+
+def _num(x: float, digits: int) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def markdown_table(runs: list[Run]) -> str:
+    """The Markdown table of ``runs``."""
+    lines = [
+        "| experiment | feature | status | iterations | explorations | position error (mm) "
+        "| rotation error (deg) | max retreat (m) | points left image |",
+        "|" + "---|" * 3 + "---:|" * 5 + "---|",
+    ]
+    for r in runs:
+        status = "converged" if r.status == "converged" else f"**{r.status}**"
+        lines.append(
+            f"| {r.experiment} | {r.component} | {status} | {r.iterations} | {r.explorations} "
+            f"| {_num(r.position_error_mm, 3)} | {_num(r.rotation_error_deg, 4)} | {_num(r.max_retreat_m, 3)} "
+            f"| {'yes' if r.points_left_image else 'no'} |"
+        )
+    return "\n".join(lines)
+
+
+def failures(runs: list[Run]) -> str:
+    """A bullet list of the runs that did not converge, with their reasons."""
+    return "\n".join(f"- {r.experiment}, {r.component}: `{r.status}`: {r.reason}" for r in runs if r.status != "converged")
+
+
+def plot(runs: list[Run], directory: Path) -> list[Path]:
+    """Save one figure per experiment in ``directory``; returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for label in dict.fromkeys(r.experiment for r in runs):
+        mine = [r for r in runs if r.experiment == label]
+        fig = plt.figure(figsize=(15, 4.6))
+        ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+        axf = fig.add_subplot(1, 3, 2)
+        axi = fig.add_subplot(1, 3, 3)
+        for r in mine:
+            c = r.centres
+            tag = r.component if r.status == "converged" else f"{r.component} ({r.status})"
+            (line,) = ax3.plot(c[:, 0], c[:, 1], c[:, 2], marker=".", markersize=3, label=tag)
+            ax3.scatter(*c[-1], color=line.get_color(), marker="x")
+            k = np.arange(len(r.feature_error))
+            axf.semilogy(k, r.feature_error, color=line.get_color(), label=tag)
+            axi.semilogy(np.arange(len(r.image_error_px)), r.image_error_px, color=line.get_color(), label=tag)
+        ax3.scatter(*mine[0].centres[0], color="k", marker="o", label="start")
+        ax3.scatter(*mine[0].goal, color="k", marker="*", s=80, label="goal")
+        ax3.set_xlabel("x (m)")
+        ax3.set_ylabel("y (m)")
+        ax3.set_zlabel("z (m)")
+        ax3.set_title(f"{label}: camera centre (world)")
+        ax3.legend(fontsize=7, loc="upper left")
+        axf.set_xlabel("iteration")
+        axf.set_ylabel("|s - s*| / |s0 - s*|")
+        axf.set_title("feature error (relative)")
+        axi.set_xlabel("iteration")
+        axi.set_ylabel("max point distance to goal (px)")
+        axi.set_title("image error")
+        for ax in (axf, axi):
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = directory / f"features_{label.lower()}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+#: joint limits lifted (degrees), to see where a run stopped by a joint limit would have gone
+NO_LIMITS = "robot.joint_limits_deg=" + str([[-1000, 1000]] * 6).replace(" ", "")
+
+
+def unlimited_reruns(runs: list[Run], configs: Path = CONFIGS) -> list[Run]:
+    """Re-run every ``joint_limit`` failure of ``runs`` with the joint limits lifted."""
+    stems = {label: (stem, overrides) for label, stem, overrides in EXPERIMENTS}
+    out = []
+    for r in runs:
+        if r.status == "joint_limit" and r.experiment in stems:
+            stem, overrides = stems[r.experiment]
+            out.append(run_one(r.experiment, stem, (*overrides, NO_LIMITS), r.component, configs))
+    return out
+
+
+def _retreat(r: Run) -> str:
+    return f"{r.max_retreat_m:.3f} m" if r.max_retreat_m >= 5e-4 else "none (below 1 mm)"
+
+
+def _observations(runs: list[Run], reruns: list[Run] = ()) -> list[str]:
+    """Facts computed from ``runs`` and ``reruns`` (no interpretation)."""
+    out = [f"{sum(r.status == 'converged' for r in runs)} of {len(runs)} runs converged."]
+    for name in dict.fromkeys(r.component for r in runs):
+        mine = [r for r in runs if r.component == name]
+        conv = [r for r in mine if r.status == "converged"]
+        text = f"`{name}` converged on {len(conv)} of {len(mine)} experiments"
+        if conv:
+            its = [r.iterations for r in conv]
+            worst = max(conv, key=lambda r: r.max_retreat_m)
+            text += (
+                f" ({min(its)}-{max(its)} iterations, at most {max(r.position_error_mm for r in conv):.3f} mm and "
+                f"{max(r.rotation_error_deg for r in conv):.4f} deg from the goal; largest retreat "
+                + (f"{worst.max_retreat_m:.3f} m, on {worst.experiment})" if worst.max_retreat_m >= 5e-4 else "below 1 mm)")
+            )
+        out.append(text + ".")
+    for r in runs:
+        if r.status != "converged":
+            d = np.linalg.norm(r.centres - r.goal, axis=1)
+            out.append(
+                f"On {r.experiment}, `{r.component}` stopped with `{r.status}` after {r.iterations} command(s): "
+                f"{r.reason}. Retreat: {_retreat(r)}; the camera centre started "
+                f"{d[0]:.3f} m and ended {d[-1]:.3f} m from the goal centre, "
+                f"{r.rotation_error_deg:.1f} deg from the goal orientation; points "
+                f"{'left' if r.points_left_image else 'never left'} the image."
+            )
+    for r in reruns:
+        out.append(
+            f"With the joint limits lifted (`{NO_LIMITS}`), `{r.component}` on {r.experiment} ends "
+            f"`{r.status}` after {r.iterations} command(s) ({r.reason}); retreat {_retreat(r)}, "
+            f"{r.rotation_error_deg:.1f} deg from the goal orientation."
+        )
+    return out
+
+
+def doc_page(runs: list[Run], reruns: list[Run] = ()) -> str:
+    """The Markdown page ``docs/features.md``."""
+    names = list(dict.fromkeys(r.component for r in runs))
+    intro = "\n".join(f"- **`{n}`**: {FEATURE_NOTES.get(n, '(third-party feature)')}" for n in names)
+    return f"""# Projective features compared
+
+A projective feature maps the image points of the initial, current and
+desired views to a feature vector `s (M,)` whose goal value `s_desired` is
+fixed at teaching; the controller drives `s - s_desired` to zero with an
+estimated Jacobian. None of them uses the camera intrinsics or the scene
+structure.
+
+`trifocal`, `epipolar` and `homography` are computed in a *fixed projective
+frame* (`uvservo.geometry.frame`): six points in two views do not determine
+their epipolar geometry, so at teaching the six-point solver runs once on the
+initial, desired and an auxiliary view and fixes the six scene points and the
+initial and desired cameras up to a 3D projectivity, refined by alternating
+resection and triangulation. Every later view's camera is then resected from
+the points (linear, and well-posed whatever the current view is), and any
+multi-view quantity of (initial, current, desired) follows from cameras.
+Camera signs follow cheirality (the points lie in front of every camera), so
+these features have a definite sign along any path.
+
+{intro}
+
+## Measured
+
+Each row is one paper experiment config (`examples/configs/trifocal_{{b..f}}.toml`:
+kinematic PUMA 560, pinhole camera, six points, the paper's least-squares
+Jacobian estimator, the proportional law with `gain = 0.2`, `beta = 0.5`;
+F with its config's `beta = 0.05`; `run.seed = 0`) with `feature.name`
+overridden. B: translation [5.4, 5.4, -5.4] cm; C: 17.9 cm along the optical
+axis; D: rotation [-35.2, -14.5, -12.8] deg about the target centroid and
+translation [8.6, 8.6, -8.6] cm; E: 85 deg about and 25 cm along the optical
+axis; F: 170 deg about and 50 cm along the optical axis.
+
+Columns: *iterations* is the number of control commands sent; *explorations*
+the number of exploration episodes during the loop, the initial one
+included; position and rotation errors are those of the final camera pose
+against the goal pose; *max retreat* is how far the camera centre got from
+the target centroid beyond the larger of its start and goal distances;
+*points left image* says whether any point was ever outside the image. A run
+converges when every point stays within `run.tolerance_px` of its goal, so
+the convergence test is the same whatever the feature.
+
+{markdown_table(runs)}
+
+Runs that did not converge:
+
+{failures(runs) or "- none"}
+
+Reproduce (deterministic; a few seconds). `--plot DIR` also saves, per
+experiment, the camera-centre trajectories and the feature and image errors
+against the iteration:
+
+```bash
+{COMMAND}
+python examples/compare_features.py --plot runs/features
+```
+
+## Observations
+
+Classical image-point IBVS is expected to retreat or fail on F: under a
+rotation of nearly 180 deg about the optical axis, driving each point along
+a straight image line toward its goal passes near the image centre, and the
+law on pixel coordinates answers with a large motion back along the optical
+axis (the camera retreat of image-based servoing that the paper's projective
+features are meant to avoid). The table's F rows are with the PUMA 560's
+joint limits; the last observations re-run the joint-limit failures with
+the limits lifted, to show where those runs were heading. What was measured:
+
+{chr(10).join(f"- {o}" for o in _observations(runs, reruns))}
+"""
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, help="write the doc page (Markdown) here, e.g. docs/features.md")
+    parser.add_argument("--plot", type=Path, metavar="DIR", help="save one figure per experiment in DIR (needs matplotlib)")
+    parser.add_argument("--features", nargs="+", default=list(FEATURES), metavar="NAME", help="feature types to compare")
+    parser.add_argument("--configs", type=Path, default=CONFIGS, help="directory of the trifocal_{b..f}.toml configs")
+    parser.add_argument("--verbose", action="store_true", help="report each run on stderr")
+    args = parser.parse_args(argv)
+    runs = run_all(args.features, args.configs, args.verbose)
+    print(markdown_table(runs))
+    print()
+    print(failures(runs))
+    reruns = unlimited_reruns(runs, args.configs)
+    for r in reruns:
+        print(f"- {r.experiment}, {r.component}, joint limits lifted: `{r.status}` after {r.iterations}: {r.reason}")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(doc_page(runs, reruns))
+        print(f"\nwrote {args.out}", file=sys.stderr)
+    if args.plot:
+        for path in plot(runs, args.plot):
+            print(f"wrote {path}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
