@@ -166,3 +166,15 @@ def test_record_arrays_and_summary_roundtrip(tmp_path):
     assert data["T_world_cam"].shape == (K, 4, 4)
     assert data["qdot"].shape == (K, 6)
     assert data["error"].shape == data["s"].shape
+
+
+def test_reference_jacobian_error_is_recorded_per_step():
+    """eq. 7-9: with record_reference_jacobian the run keeps nu = ||J_R - J||_F per step."""
+    rec = make_pipeline(run=RunConfig(progress=False, max_iterations=300, record_reference_jacobian=True)).run(B)
+    assert rec.status == "converged"
+    assert len(rec.nu) == rec.iterations
+    nu = np.array(rec.nu)
+    assert np.all(np.isfinite(nu))
+    # the first estimate is the exploratory Jacobian itself
+    assert nu[0] < 1e-6 * np.linalg.norm(rec.s[0])
+    assert rec.summary()["final_jacobian_error_nu"] == pytest.approx(nu[-1])

@@ -319,6 +319,12 @@ class ControlLaw(Component):
         ``s_desired (M,)``, current estimate ``J (M, n)`` and desired
         Jacobian ``J_desired (M, n)`` (None when unavailable)."""
 
+    def constrain(self, q: np.ndarray, qdot: np.ndarray, joint_limits: np.ndarray, dt: float) -> np.ndarray:
+        """Adapt ``qdot (n,)`` to the joint limits ``(n, 2)`` from ``q (n,)``
+        over ``dt``; the default leaves it as it is (the robot refuses a step
+        past a limit)."""
+        return qdot
+
     def reset(self) -> None:
         """Start a run."""
 

@@ -25,6 +25,7 @@ from uvservo.interfaces import (
     Robot,
     Scene,
 )
+from uvservo.estimation.exploratory import jacobian_error
 from uvservo.math.scenario import desired_camera_transform, target_points
 from uvservo.math.transforms import transform_points
 from uvservo.record import RunRecord
@@ -253,6 +254,7 @@ class Pipeline:
         rc, robot, feature, estimator = self.run_config, self.robot, self.feature, self.estimator
         p_i, p_d, s_d, J_d = teaching.points_initial, teaching.points_desired, teaching.s_desired, teaching.J_desired
         n = robot.n_joints
+        limits = robot.joint_limits
         estimator.reset(n, s_d.shape[0])
         progress = _Progress(rc.max_iterations) if rc.progress and sys.stderr.isatty() else None
         within = 0
@@ -307,8 +309,10 @@ class Pipeline:
                 J = estimator.jacobian(q)
                 if rc.record_reference_jacobian:
                     J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), feed=False)
-                    record.nu.append(float(np.linalg.norm(J_r - J)))
+                    record.nu.append(jacobian_error(J_r, J))
                 qdot = self.control.velocity(s, s_target, J, J_d)
+                if qdot.shape == (n,) and np.all(np.isfinite(qdot)):
+                    qdot = self.control.constrain(q, qdot, limits, rc.dt_s)
                 if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):
                     raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
                 robot.apply_velocity(qdot, rc.dt_s)

@@ -139,6 +139,7 @@ class Registry:
         return self._entries
 
     def _all(self, kind: str) -> dict[str, ComponentEntry]:
+        kind = _plural(kind)
         self._check_kind(kind)
         return {**self._scan()[kind], **self._extra[kind]}
 
@@ -162,6 +163,8 @@ class Registry:
 
         Installed packages register through entry points instead.
         """
+        kind = _plural(kind)
+        self._check_kind(kind)
         check_component_class(kind, cls, f"'{name}'")
         existing = self._all(kind).get(name)
         if existing is not None:
@@ -175,6 +178,7 @@ class Registry:
     # -- loading
     def load(self, kind: str, name: str) -> type[Component]:
         """Import and check the class registered as ``name``."""
+        kind = _plural(kind)
         key = (kind, name)
         if key not in self._classes:
             entries = self._all(kind)
@@ -192,6 +196,7 @@ class Registry:
 
     def make(self, kind: str, name: str, /, **params) -> Component:
         """Build a validated component: ``make("jacobian_estimators", "broyden", alpha=0.5)``."""
+        kind = _plural(kind)
         cls = self.load(kind, name)
         config = validate_params(cls.Config, params, f"{_KIND_LABEL[kind]} '{name}'")
         return cls(config)

@@ -70,7 +70,7 @@ class SampleMemory:
         self._first = count
         self._tree: cKDTree | None = None
         self._tree_seq = np.empty(0, dtype=np.int64)
-        self._tree_slots = np.empty(0, dtype=np.int64)
+        self._tree_first = count
         self._tree_upto = count
         self.rebuilds = 0
 
@@ -113,9 +113,9 @@ class SampleMemory:
     def _rebuild(self) -> None:
         seqs = np.arange(self.oldest, self._count, dtype=np.int64)
         self._tree_seq = seqs
-        self._tree_slots = seqs % self.capacity
+        self._tree_first = self.oldest  # the tree's point i is sample _tree_first + i
         self._tree_upto = self._count
-        self._tree = cKDTree(self._q[self._tree_slots]) if seqs.size else None
+        self._tree = cKDTree(self._q[seqs % self.capacity]) if seqs.size else None
         self.rebuilds += 1
 
     # ------------------------------------------------------------ reading
@@ -161,29 +161,26 @@ class SampleMemory:
 
     def _neighbourhood(self, q_c: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unchecked query: ascending ``seqs (K,)``, their ring ``slots (K,)`` and ``||q_c - q_p|| (K,)``."""
-        oldest = self._count - self.capacity
-        if self._first > oldest:
-            oldest = self._first
-        start = self._tree_upto if self._tree_upto > oldest else oldest
-        recent = np.arange(start, self._count, dtype=np.int64)
+        count = self._count
+        oldest = max(self._first, count - self.capacity)
+        start = max(self._tree_upto, oldest)
         if self._tree is not None:
-            # sorted indices into the tree's (ascending) sequence numbers, all below the recent ones
+            # sorted tree indices, then the recent samples: ascending sequence numbers
             idx = self._tree.query_ball_point(q_c, radius * (1.0 + _RADIUS_SLACK), return_sorted=True)
-            if idx:
-                seqs = self._tree_seq[idx]
-                slots = self._tree_slots[idx]
-                if seqs[0] < oldest:
-                    live = seqs >= oldest
-                    seqs, slots = seqs[live], slots[live]
-                if recent.size:
-                    seqs = np.concatenate((seqs, recent))
-                    slots = np.concatenate((slots, recent % self.capacity))
-            else:
-                seqs, slots = recent, recent % self.capacity
+            base = self._tree_first
+            seqs = np.array(idx + list(range(start - base, count - base)) if idx else range(start - base, count - base),
+                            dtype=np.int64)
+            seqs += base
+            if seqs.size and seqs[0] < oldest:  # evicted since the rebuild
+                seqs = seqs[seqs >= oldest]
         else:
-            seqs, slots = recent, recent % self.capacity
-        diff = self._q[slots] - q_c
-        # the same arithmetic as np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
-        d = np.sqrt(np.add.reduce(diff * diff, axis=1))
+            seqs = np.arange(start, count, dtype=np.int64)
+        slots = seqs % self.capacity
+        diff = self._q[slots]
+        diff -= q_c
+        # the arithmetic of np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
+        diff *= diff
+        d = np.add.reduce(diff, axis=1)
+        np.sqrt(d, out=d)
         keep = d < radius
         return seqs[keep], slots[keep], d[keep]

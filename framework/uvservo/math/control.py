@@ -6,7 +6,7 @@ import numpy as np
 
 from uvservo.errors import SingularJacobianError
 
-__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate"]
+__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate", "respect_joint_limits"]
 
 
 def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max_condition: float = 1e10) -> np.ndarray:
@@ -54,3 +54,26 @@ def saturate(qdot: np.ndarray, max_speed: float) -> np.ndarray:
     if peak > max_speed:
         return qdot * (max_speed / peak)
     return qdot
+
+
+def respect_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt: float, margin: float) -> np.ndarray:
+    """Scale ``qdot`` uniformly so that ``q + qdot dt`` stays ``margin`` inside ``limits (n, 2)``.
+
+    Returns the scaled command; raises JointLimitError when a joint already
+    at its margin is driven further out (no step toward the goal is left).
+    """
+    from uvservo.errors import JointLimitError
+
+    lower = limits[:, 0] + margin
+    upper = limits[:, 1] - margin
+    step = qdot * dt
+    scale = 1.0
+    for j in np.flatnonzero(step != 0.0):
+        room = (upper[j] - q[j]) if step[j] > 0 else (lower[j] - q[j])
+        if room * step[j] <= 0.0:
+            raise JointLimitError(
+                f"joint {j + 1} is at {np.degrees(q[j]):.2f} deg, within {np.degrees(margin):.2f} deg of its "
+                f"{'upper' if step[j] > 0 else 'lower'} limit, and the command drives it further out"
+            )
+        scale = min(scale, room / step[j])
+    return qdot * scale

@@ -8,7 +8,7 @@ from pydantic import Field, model_validator
 from uvservo.config import ComponentConfig
 from uvservo.errors import SingularJacobianError
 from uvservo.interfaces import ControlLaw
-from uvservo.math.control import adaptive_gain, pseudo_inverse_solve, saturate
+from uvservo.math.control import adaptive_gain, pseudo_inverse_solve, respect_joint_limits, saturate
 
 __all__ = ["ProportionalControlLaw", "ProportionalControlLawConfig"]
 
@@ -20,6 +20,11 @@ class ProportionalControlLawConfig(ComponentConfig):
     damping: float = Field(0.0, ge=0, description="Levenberg-Marquardt damping for pseudo_inverse='damped'")
     max_condition: float = Field(1e10, gt=1, description="an undamped J_beta worse conditioned than this is singular")
     max_joint_speed_rad_s: float = Field(0.5, gt=0, description="joint velocities are scaled down to this")
+    joint_limit_margin_rad: float | None = Field(
+        0.02,
+        ge=0,
+        description="commands are scaled so that no joint comes closer than this to a limit; None: leave it to the robot",
+    )
     adaptive: bool = Field(False, description="ViSP's adaptive gain")
     gain_at_infinity: float = Field(0.05, gt=0)
     slope_at_zero: float = Field(1.0, gt=0)
@@ -60,3 +65,9 @@ class ProportionalControlLaw(ControlLaw):
         damping = c.damping if c.pseudo_inverse == "damped" else 0.0
         qdot = -lam * pseudo_inverse_solve(J_beta, e, damping, c.max_condition)
         return saturate(qdot, c.max_joint_speed_rad_s)
+
+    def constrain(self, q, qdot, joint_limits, dt):
+        margin = self.config.joint_limit_margin_rad
+        if margin is None:
+            return qdot
+        return respect_joint_limits(np.asarray(q, float), np.asarray(qdot, float), np.asarray(joint_limits, float), dt, margin)

@@ -23,8 +23,8 @@ class ImagePointsFeature(ProjectiveFeature):
     def compute(self, initial: np.ndarray, current: np.ndarray, desired: np.ndarray) -> np.ndarray:
         current = np.asarray(current, dtype=float)
         if current.ndim != 2 or current.shape[1] != 2:
-            raise ValueError(f"image-points expects current points of shape (N, 2), got {current.shape}")
+            raise ValueError(f"{type(self).__name__} expects current points of shape (N, 2), got {current.shape}")
         lost = np.flatnonzero(~np.all(np.isfinite(current), axis=1))
         if lost.size:
-            raise LostFeaturesError(f"image-points: points {lost.tolist()} are missing from the current view")
+            raise LostFeaturesError(f"{type(self).__name__}: points {lost.tolist()} are missing from the current view")
         return current.reshape(-1)
