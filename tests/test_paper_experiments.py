@@ -61,3 +61,15 @@ def test_paper_rule_finds_four_zero_elements_on_e_and_f(name):
     # T_1^{33} and T_2^{33} (1-based, as the paper prints them) are among them
     assert {8, 17} <= set(dropped)
     assert run_config(name).s_desired.shape == (27,)
+
+
+@pytest.mark.parametrize("name", ["trifocal_b", "trifocal_e"])
+def test_per_step_six_point_method_converges(name):
+    """The paper's per-step six-point estimate; it degenerates where the current
+    view equals the initial one (the first step) and falls back to resection."""
+    config = uvservo.load_config(CONFIGS / f"{name}.toml", ["run.progress=false", "feature.method='six-point'"])
+    pipe = Pipeline.from_config(config)
+    rec = pipe.run(config.scenario)
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 1e-3 and rec.final_rotation_error_deg < 0.1
+    assert pipe.feature.fallbacks >= 1

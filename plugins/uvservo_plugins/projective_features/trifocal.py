@@ -16,6 +16,11 @@ from ._frame import FrameFeature, FrameFeatureConfig
 __all__ = ["TrifocalFeature", "TrifocalFeatureConfig"]
 
 
+def _apply(N: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Points ``x (N, 2)`` under the similarity ``N (3, 3)``."""
+    return np.asarray(x, float) @ N[:2, :2].T + N[:2, 2]
+
+
 class TrifocalFeatureConfig(FrameFeatureConfig):
     method: Literal["resection", "six-point"] = Field(
         "resection",
@@ -76,7 +81,6 @@ class TrifocalFeature(FrameFeature):
 
     def start(self, initial, desired, auxiliary=()):
         self.fallbacks = 0
-        self._previous = None
         return super().start(initial, desired, auxiliary)
 
     def fix_frame(self):
@@ -91,11 +95,14 @@ class TrifocalFeature(FrameFeature):
         return full[self.selected]
 
     def _six_point(self, initial, current, desired):
-        reference = self._previous
-        if reference is None:
-            reference = self.values(self.camera(current))
+        # the candidate (of up to three) nearest the frame's estimate: continuity
+        # with the previous step alone picked wrong roots on E
+        reference = self.values(self.camera(current))
         try:
-            candidates = trifocal_six_point(initial, current, desired)
+            # in the feature's coordinates: the views under the fixed normalizations
+            candidates = trifocal_six_point(
+                _apply(self._N_initial, initial), _apply(self._N_current, current), _apply(self._N_current, desired)
+            )
         except DegenerateGeometryError:
             self.fallbacks += 1
             full = self.values(self.camera(current))
@@ -103,5 +110,4 @@ class TrifocalFeature(FrameFeature):
             flat = np.array([T.reshape(27) for T in candidates])
             flat *= np.where(flat @ reference >= 0, 1.0, -1.0)[:, None]
             full = flat[int(np.argmin(np.linalg.norm(flat - reference, axis=1)))]
-        self._previous = full
         return full
