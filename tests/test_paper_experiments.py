@@ -73,3 +73,13 @@ def test_per_step_six_point_method_converges(name):
     assert rec.status == "converged", rec.reason
     assert rec.final_position_error_m < 1e-3 and rec.final_rotation_error_deg < 0.1
     assert pipe.feature.fallbacks >= 1
+
+
+@pytest.mark.parametrize("estimator, seed", [("least-squares", 0), ("least-squares", 1), ("robust", 1)])
+def test_f_converges_with_half_pixel_noise(estimator, seed):
+    rec = run_config("trifocal_f_noise", f"estimator.name='{estimator}'", f"run.seed={seed}")
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 5e-3
+    assert rec.final_rotation_error_deg < 0.5
+    assert not rec.points_left_image
+    assert rec.max_retreat_m < 0.25
