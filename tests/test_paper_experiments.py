@@ -83,3 +83,12 @@ def test_f_converges_with_half_pixel_noise(estimator, seed):
     assert rec.final_rotation_error_deg < 0.5
     assert not rec.points_left_image
     assert rec.max_retreat_m < 0.25
+
+
+def test_f_converges_on_rendered_images():
+    """Camera `rendered` draws marker discs; extractor `blobs` finds them again."""
+    rec = run_config("trifocal_f_rendered")
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 1e-3
+    assert rec.final_rotation_error_deg < 0.1
+    assert not rec.points_left_image

@@ -133,7 +133,7 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""
         c = self.config
         memory = self._memory
-        _, slots, dist = memory._neighbourhood(q_c, c.radius_rad)
+        _, slots, dist, diff = memory._neighbourhood(q_c, c.radius_rad)
         # ||q_c - q_p|| as the memory measured it; the query sample itself is at 0
         informative = dist > c.min_joint_step_rad
         n_informative = int(np.count_nonzero(informative))
@@ -141,10 +141,12 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
             return None, None
         fit_offset = s_c is None or c.anchor == "affine"
         if not fit_offset and n_informative < slots.size:
-            slots = slots[informative]
-        dq = q_c - memory._q[slots]
+            slots = slots.compress(informative)
+            diff = diff.compress(informative, axis=0)
+        dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
+        ds = memory._s.take(slots, axis=0)
         # with an intercept, s_c is absorbed by it: fit to -S
-        ds = -memory._s[slots] if s_c is None else s_c - memory._s[slots]
+        ds = np.negative(ds, out=ds) if s_c is None else np.subtract(s_c, ds, out=ds)
         prior = self._J if c.prior == "previous" else self._J_explore
         return self._solve(dq, ds, prior, fit_offset)
 
@@ -185,7 +187,8 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
                 f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
                 "exploratory Jacobian (eq. 7-8) first"
             )
-        if self._q_at is None or (q == self._q_at).all():
+        # the control loop asks at the sample it just fed, usually the very same array
+        if self._q_at is None or q is self._q_at or (q == self._q_at).all():
             return self._J.copy()
         # away from the newest sample there is no s(q): fit an affine model over N(q)
         J_here, _ = self._fit(q, None)

@@ -1,0 +1,90 @@
+"""A camera that renders the target as an image of marker discs.
+
+Each target point is a filled disc drawn at its pinhole projection, with a
+grey level that encodes its id (like coloured markers), anti-aliased at
+1/16 px so that the image changes continuously with the pose. Optional
+seeded Gaussian image noise. The image is what a feature extractor such as
+``blobs`` has to find the points in.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydantic import Field, model_validator
+
+from uvservo.config import ComponentConfig
+from uvservo.interfaces import Camera, Observation, Scene
+from uvservo.math.projection import intrinsic_matrix, project_points
+
+__all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level"]
+
+_SHIFT = 4  # sub-pixel bits of cv2's drawing: 1/16 px
+
+
+def marker_level(point_id: int, first_level: int, level_step: int) -> int:
+    """Grey level of the marker of ``point_id``."""
+    return first_level + level_step * int(point_id)
+
+
+class RenderedCameraConfig(ComponentConfig):
+    focal_length_px: float = Field(800.0, gt=0)
+    image_width_px: int = Field(1000, gt=0)
+    image_height_px: int = Field(1000, gt=0)
+    principal_point_px: tuple[float, float] | None = Field(None, description="default: the image centre")
+    marker_radius_px: float = Field(6.0, gt=0.5, description="radius of each marker disc")
+    first_level: int = Field(60, ge=1, le=255, description="grey level of the marker of id 0")
+    level_step: int = Field(25, ge=1, description="grey-level step between consecutive ids")
+    image_noise_std: float = Field(0.0, ge=0, description="std of Gaussian noise added to every pixel, grey levels")
+    min_depth_m: float = Field(1e-3, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.first_level > 255:
+            raise ValueError("first_level must be at most 255")
+        return self
+
+
+class RenderedCamera(Camera):
+    """Renders marker discs; the observation carries the image only."""
+
+    Config = RenderedCameraConfig
+
+    def __init__(self, config=None, **params):
+        super().__init__(config, **params)
+        c = self.config
+        cx, cy = c.principal_point_px or (c.image_width_px / 2.0, c.image_height_px / 2.0)
+        self.K = intrinsic_matrix(c.focal_length_px, cx, cy)
+        self._rng = np.random.default_rng(0)
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return (self.config.image_width_px, self.config.image_height_px)
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+        c = self.config
+        top = marker_level(int(scene.ids.max()), c.first_level, c.level_step) if len(scene.ids) else 0
+        if top > 255:
+            raise ValueError(
+                f"the rendered camera encodes ids as grey levels: id {int(scene.ids.max())} needs level {top} > 255; "
+                f"lower first_level or level_step"
+            )
+        image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)
+        xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
+        scale = 1 << _SHIFT
+        radius = int(round(c.marker_radius_px * scale))
+        for (u, v), pid in zip(xy, scene.ids):
+            if not (np.isfinite(u) and np.isfinite(v)):
+                continue
+            if -c.marker_radius_px <= u <= c.image_width_px + c.marker_radius_px and -c.marker_radius_px <= v <= c.image_height_px + c.marker_radius_px:
+                level = marker_level(int(pid), c.first_level, c.level_step)
+                # cv2 pixel centres are at integers; ours at +0.5
+                centre = (int(round((u - 0.5) * scale)), int(round((v - 0.5) * scale)))
+                cv2.circle(image, centre, radius, level, thickness=-1, lineType=cv2.LINE_AA, shift=_SHIFT)
+        if c.image_noise_std > 0:
+            noisy = image.astype(float) + self._rng.normal(0.0, c.image_noise_std, image.shape)
+            image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        return Observation(image_size=self.image_size, image=image, ids=scene.ids.copy())

@@ -1,0 +1,66 @@
+"""Marker detection in rendered or real images: bright discs whose grey level encodes an id."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from uvservo.config import ComponentConfig
+from uvservo.interfaces import FeatureExtractor, ImagePoints, Observation
+
+__all__ = ["BlobFeatureExtractor", "BlobFeatureExtractorConfig"]
+
+
+class BlobFeatureExtractorConfig(ComponentConfig):
+    threshold: int = Field(20, ge=1, le=254, description="grey level above which a pixel belongs to a marker")
+    min_area_px: int = Field(12, ge=1, description="smaller connected components are noise")
+    first_level: int = Field(60, ge=1, le=255, description="grey level of the marker of id 0")
+    level_step: int = Field(25, ge=1, description="grey-level step between consecutive ids")
+
+
+class BlobFeatureExtractor(FeatureExtractor):
+    """Finds marker discs and returns their intensity-weighted centroids.
+
+    Connected components above ``threshold`` are markers; a marker's id is
+    read from its median grey level (``first_level + level_step * id``). An
+    id seen twice, or not at all, is reported missing rather than guessed.
+    """
+
+    Config = BlobFeatureExtractorConfig
+
+    def extract(self, observation: Observation) -> ImagePoints:
+        image = observation.image
+        if image is None:
+            raise ValueError("the 'blobs' extractor needs an observation with an image; got one without")
+        image = np.asarray(image)
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        if image.dtype != np.uint8:
+            raise ValueError(f"the 'blobs' extractor expects a uint8 image, got {image.dtype}")
+        c = self.config
+        ids = observation.ids if observation.ids is not None else np.arange(0)
+        mask = (image > c.threshold).astype(np.uint8)
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        found: dict[int, list[np.ndarray]] = {}
+        for label in range(1, count):
+            x, y, w, h, area = stats[label]
+            if area < c.min_area_px:
+                continue
+            window = labels[y : y + h, x : x + w] == label
+            pixels = image[y : y + h, x : x + w]
+            patch = pixels * window.astype(float)
+            # the median is the interior's level: robust to noise and to the anti-aliased rim
+            level = float(np.median(pixels[window]))
+            pid = int(round((level - c.first_level) / c.level_step))
+            total = patch.sum()
+            yy, xx = np.mgrid[y : y + h, x : x + w]
+            # pixel centres at +0.5: the projection convention of the cameras
+            centre = np.array([(patch * xx).sum() / total + 0.5, (patch * yy).sum() / total + 0.5])
+            found.setdefault(pid, []).append(centre)
+        xy = np.full((len(ids), 2), np.nan)
+        for row, pid in enumerate(ids):
+            hits = found.get(int(pid), [])
+            if len(hits) == 1:
+                xy[row] = hits[0]
+        return ImagePoints(xy=xy, ids=np.asarray(ids, dtype=int))
