@@ -281,7 +281,8 @@ class Pipeline:
                 record.error.append(e)
                 enorm = float(np.linalg.norm(e))
                 e0 = enorm if e0 is None else e0
-                pixel_error = float(np.max(np.linalg.norm(points - p_d, axis=1)))
+                d = points - p_d
+                pixel_error = float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
                 if progress:
                     progress.show(k, enorm, pixel_error)
                 if goal is not None and not goal.done:

@@ -67,13 +67,16 @@ def respect_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt
     lower = limits[:, 0] + margin
     upper = limits[:, 1] - margin
     step = qdot * dt
-    scale = 1.0
-    for j in np.flatnonzero(step != 0.0):
-        room = (upper[j] - q[j]) if step[j] > 0 else (lower[j] - q[j])
-        if room * step[j] <= 0.0:
-            raise JointLimitError(
-                f"joint {j + 1} is at {np.degrees(q[j]):.2f} deg, within {np.degrees(margin):.2f} deg of its "
-                f"{'upper' if step[j] > 0 else 'lower'} limit, and the command drives it further out"
-            )
-        scale = min(scale, room / step[j])
-    return qdot * scale
+    room = np.where(step > 0, upper - q, lower - q)
+    moving = step != 0.0
+    blocked = moving & (room * step <= 0.0)
+    if blocked.any():
+        j = int(np.flatnonzero(blocked)[0])
+        raise JointLimitError(
+            f"joint {j + 1} is at {np.degrees(q[j]):.2f} deg, within {np.degrees(margin):.2f} deg of its "
+            f"{'upper' if step[j] > 0 else 'lower'} limit, and the command drives it further out"
+        )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(moving, room / np.where(moving, step, 1.0), np.inf)
+    scale = min(1.0, float(ratios.min()))
+    return qdot * scale if scale < 1.0 else qdot
