@@ -27,7 +27,7 @@ import numpy as np
 import uvservo
 from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M, sample_goals
 
-REFERENCE_CONFIG = Path(__file__).resolve().parent / "configs" / "trifocal_f.toml"
+REFERENCE_CONFIG = Path(__file__).resolve().parent / "configs" / "reference.toml"
 #: a converged run must also keep its points in view and retreat less than this
 MAX_RETREAT_M = 0.25
 
@@ -128,9 +128,12 @@ def summarize(rows: list[dict]) -> dict:
     }
 
 
+def fmt(value, spec: str = ".3f") -> str:
+    return "n/a" if value is None else f"{value:{spec}}"
+
+
 def format_table(result: dict) -> str:
     s = result["summary"]
-    fmt = lambda v, spec=".3f": "n/a" if v is None else f"{v:{spec}}"  # noqa: E731
     lines = [
         f"config            {result['config']}  {' '.join('--set ' + o for o in result['overrides'])}".rstrip(),
         f"goals             {s['goals']} (seed {result['seed']}, pivot {result['pivot']}, "
@@ -170,7 +173,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", metavar="FILE", help="write the per-goal results as JSON here")
     args = parser.parse_args(argv)
     try:
-        uvservo.load_config(args.config, args.set)  # fail early on a bad key
+        # fail early on a bad key: component parameters are checked when built
+        uvservo.Pipeline.from_config(uvservo.load_config(args.config, args.set))
     except uvservo.ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

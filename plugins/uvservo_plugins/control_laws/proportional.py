@@ -21,7 +21,7 @@ class ProportionalControlLawConfig(ComponentConfig):
     max_condition: float = Field(1e10, gt=1, description="an undamped J_beta worse conditioned than this is singular")
     max_joint_speed_rad_s: float = Field(0.5, gt=0, description="joint velocities are scaled down to this")
     joint_limit_margin_rad: float | None = Field(
-        0.02,
+        0.005,
         ge=0,
         description="commands are scaled so that no joint comes closer than this to a limit; None: leave it to the robot",
     )
