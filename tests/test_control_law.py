@@ -89,7 +89,7 @@ def test_joint_limits_scale_the_step_and_stop_at_the_margin():
 
 def test_constrain_can_be_disabled():
     limits = np.array([[-1.0, 1.0]] * 6)
-    q = np.full(6, 0.99)
+    q = np.full(6, 0.998)
     qdot = np.ones(6)
     assert np.array_equal(law(joint_limit_margin_rad=None).constrain(q, qdot, limits, 1.0), qdot)
     with pytest.raises(JointLimitError):

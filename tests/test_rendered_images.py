@@ -38,9 +38,9 @@ def test_points_outside_the_image_are_missing():
 
 def test_a_duplicated_id_is_missing_not_guessed():
     image = np.zeros((200, 200), np.uint8)
-    image[50:60, 50:60] = 60  # id 0
-    image[120:130, 120:130] = 60  # id 0 again
-    image[50:60, 120:130] = 85  # id 1
+    image[50:60, 50:60] = 250  # id 0
+    image[120:130, 120:130] = 250  # id 0 again
+    image[50:60, 120:130] = 238  # id 1
     found = uvservo.make("feature_extractors", "blobs").extract(
         Observation(image_size=(200, 200), image=image, ids=np.array([0, 1]))
     )

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from uvservo.config import ComponentConfig
 from uvservo.interfaces import Camera, Observation, Scene
@@ -20,11 +20,12 @@ from uvservo.math.projection import intrinsic_matrix, project_points
 __all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level"]
 
 _SHIFT = 4  # sub-pixel bits of cv2's drawing: 1/16 px
+_MIN_LEVEL = 40  # darker markers drown in the detector's threshold and anti-aliasing
 
 
 def marker_level(point_id: int, first_level: int, level_step: int) -> int:
-    """Grey level of the marker of ``point_id``."""
-    return first_level + level_step * int(point_id)
+    """Grey level of the marker of ``point_id``: ids count down from the brightest."""
+    return first_level - level_step * int(point_id)
 
 
 class RenderedCameraConfig(ComponentConfig):
@@ -33,16 +34,11 @@ class RenderedCameraConfig(ComponentConfig):
     image_height_px: int = Field(1000, gt=0)
     principal_point_px: tuple[float, float] | None = Field(None, description="default: the image centre")
     marker_radius_px: float = Field(6.0, gt=0.5, description="radius of each marker disc")
-    first_level: int = Field(60, ge=1, le=255, description="grey level of the marker of id 0")
-    level_step: int = Field(25, ge=1, description="grey-level step between consecutive ids")
+    first_level: int = Field(250, ge=1, le=255, description="grey level of the marker of id 0 (the brightest)")
+    level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
     image_noise_std: float = Field(0.0, ge=0, description="std of Gaussian noise added to every pixel, grey levels")
     min_depth_m: float = Field(1e-3, gt=0)
 
-    @model_validator(mode="after")
-    def _check(self):
-        if self.first_level > 255:
-            raise ValueError("first_level must be at most 255")
-        return self
 
 
 class RenderedCamera(Camera):
@@ -66,11 +62,11 @@ class RenderedCamera(Camera):
 
     def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
-        top = marker_level(int(scene.ids.max()), c.first_level, c.level_step) if len(scene.ids) else 0
-        if top > 255:
+        darkest = marker_level(int(scene.ids.max()), c.first_level, c.level_step) if len(scene.ids) else 255
+        if darkest < _MIN_LEVEL or (len(scene.ids) and scene.ids.min() < 0):
             raise ValueError(
-                f"the rendered camera encodes ids as grey levels: id {int(scene.ids.max())} needs level {top} > 255; "
-                f"lower first_level or level_step"
+                f"the rendered camera encodes ids as grey levels: id {int(scene.ids.max())} needs level {darkest}, "
+                f"below {_MIN_LEVEL}; use a smaller level_step (ids must be 0..{(c.first_level - _MIN_LEVEL) // c.level_step})"
             )
         image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)

@@ -15,15 +15,15 @@ __all__ = ["BlobFeatureExtractor", "BlobFeatureExtractorConfig"]
 class BlobFeatureExtractorConfig(ComponentConfig):
     threshold: int = Field(20, ge=1, le=254, description="grey level above which a pixel belongs to a marker")
     min_area_px: int = Field(12, ge=1, description="smaller connected components are noise")
-    first_level: int = Field(60, ge=1, le=255, description="grey level of the marker of id 0")
-    level_step: int = Field(25, ge=1, description="grey-level step between consecutive ids")
+    first_level: int = Field(250, ge=1, le=255, description="grey level of the marker of id 0 (the brightest)")
+    level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
 
 
 class BlobFeatureExtractor(FeatureExtractor):
     """Finds marker discs and returns their intensity-weighted centroids.
 
     Connected components above ``threshold`` are markers; a marker's id is
-    read from its median grey level (``first_level + level_step * id``). An
+    read from its median grey level (``first_level - level_step * id``). An
     id seen twice, or not at all, is reported missing rather than guessed.
     """
 
@@ -52,7 +52,7 @@ class BlobFeatureExtractor(FeatureExtractor):
             patch = pixels * window.astype(float)
             # the median is the interior's level: robust to noise and to the anti-aliased rim
             level = float(np.median(pixels[window]))
-            pid = int(round((level - c.first_level) / c.level_step))
+            pid = int(round((c.first_level - level) / c.level_step))
             total = patch.sum()
             yy, xx = np.mgrid[y : y + h, x : x + w]
             # pixel centres at +0.5: the projection convention of the cameras

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
+from scipy.linalg import blas
 
 from uvservo.errors import ConfigError, SingularJacobianError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
@@ -79,6 +79,9 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
     def __init__(self, config: LeastSquaresJacobianEstimatorConfig | None = None, **params):
         super().__init__(config, **params)
         self._health = JacobianHealth.from_config(self.config)
+        # error-message prefixes of the per-step checks, built once
+        self._where_update = f"{type(self).__name__}.update"
+        self._where_jacobian = f"{type(self).__name__}.jacobian"
         self._n: int | None = None
         self._m: int | None = None
         self._memory: SampleMemory | None = None
@@ -141,8 +144,12 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
             return None, None
         fit_offset = s_c is None or c.anchor == "affine"
         if not fit_offset and n_informative < slots.size:
-            slots = slots.compress(informative)
-            diff = diff.compress(informative, axis=0)
+            if n_informative == slots.size - 1 and not informative[-1]:
+                # the usual case: only the query sample itself, the newest, is at ~0
+                slots, diff = slots[:-1], diff[:-1]
+            else:
+                slots = slots.compress(informative)
+                diff = diff.compress(informative, axis=0)
         dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
         ds = memory._s.take(slots, axis=0)
         # with an intercept, s_c is absorbed by it: fit to -S
@@ -155,14 +162,14 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
     def update(self, q: np.ndarray, s: np.ndarray) -> None:
         """Store a sample ``q (n,)`` rad, ``s (M,)`` and, once initialised, refit at it."""
         n, m = self._sizes("update")
-        where = f"{type(self).__name__}.update"
+        where = self._where_update
         q = as_vector(q, n, "q", where)
         s = as_vector(s, m, "s", where)
         memory = self._memory
         if self._J is not None and len(memory):
             slot = (memory.next_seq - 1) % memory.capacity
             dq = q - memory._q[slot]
-            if math.sqrt(float(dq @ dq)) > self.config.min_joint_step_rad:
+            if float(blas.dnrm2(dq)) > self.config.min_joint_step_rad:
                 self._health.observe(self._J, dq, s - memory._s[slot])
         memory._add(q, s)
         if self._J is None:
@@ -181,7 +188,7 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Estimate ``J (M, n)`` at ``q (n,)`` rad (a copy)."""
         n, _ = self._sizes("jacobian")
-        q = as_vector(q, n, "q", f"{type(self).__name__}.jacobian")
+        q = as_vector(q, n, "q", self._where_jacobian)
         if self._J is None:
             raise SingularJacobianError(
                 f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
