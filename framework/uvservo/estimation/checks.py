@@ -6,8 +6,6 @@ and the shape that came (``SingularJacobianError`` for an unusable seed).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from uvservo.errors import SingularJacobianError
@@ -21,9 +19,7 @@ def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) 
     if arr.shape != (size,):
         prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must have shape ({size},), got {arr.shape}")
-    # on the hot path of every estimator step: a finite dot product proves every entry finite;
-    # only a non-finite one (or an overflow) needs the elementwise test
-    if finite and not math.isfinite(arr @ arr) and not np.isfinite(arr).all():
+    if finite and not np.isfinite(arr).all():
         prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must be finite, got {arr}")
     return arr

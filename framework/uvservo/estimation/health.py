@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 from pydantic import Field
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from uvservo.config import ComponentConfig
 
@@ -76,6 +76,9 @@ def _relative_error(resid: float, norm: float) -> float:
 #: a full-rank certificate (below) must show ``sigma_min / ||J||_F`` at least this
 #: far above ``rank_tol``; the Gram matrix it rests on is only accurate to ~1e-14
 _CERTIFICATE_MARGIN = 1e4
+#: sqrt of a generous unit roundoff: ``fl(J^T J)`` and its Cholesky factor are within
+#: ``(M + n^2) eps ||J||_F^2`` of ``J^T J``, which moves ``sigma_min`` by at most the root
+_GRAM_ROUNDING = math.sqrt(4.0 * np.finfo(float).eps)
 
 
 def _full_rank_certified(J: np.ndarray, rank_tol: float) -> bool:
@@ -83,17 +86,28 @@ def _full_rank_certified(J: np.ndarray, rank_tol: float) -> bool:
 
     ``J^T J = R^T R`` (Cholesky) and ``sigma_min(J) = 1 / ||R^-1||_2 >= 1 / ||R^-1||_F``,
     ``sigma_max(J) <= ||J||_F``: a lower bound on ``sigma_min / sigma_max`` from
-    two tiny factorisations instead of an SVD. False means "not certified", and
-    the caller falls back to the SVD.
+    two tiny factorisations instead of an SVD, required to clear the SVD's
+    cutoff by a factor ``1e4``, so the SVD would count every singular value.
+    False means "not certified", and the caller falls back to the SVD.
     """
-    R, info = lapack.dpotrf(J.T @ J, lower=0, clean=1, overwrite_a=1)
+    # BLAS and LAPACK directly: J^T J (upper triangle, Fortran order) and the norms without
+    # numpy's per-call overhead, and without floating-point warnings should a huge J overflow
+    # (such a J is simply not certified)
+    R, info = lapack.dpotrf(blas.dsyrk(1.0, J.T), lower=0, clean=1, overwrite_a=1)
     if info != 0:
         return False
     Rinv, info = lapack.dtrtri(R, lower=0, overwrite_c=1)
     if info != 0:
         return False
-    bound = 1.0 / (math.sqrt(float(np.einsum("ij,ij->", Rinv, Rinv))) * math.sqrt(float(np.einsum("ij,ij->", J, J))))
-    return bound > _CERTIFICATE_MARGIN * max(rank_tol, 1e-10)
+    fro = float(blas.dnrm2(J.ravel()))
+    inv_norm = float(blas.dnrm2(Rinv.ravel(order="K")))
+    # a non-finite J has a non-finite norm (the BLAS norm propagates nan and inf); a huge
+    # one overflows somewhere above: neither is certified
+    if not (math.isfinite(fro) and 0.0 < inv_norm < math.inf):
+        return False
+    # sigma_min(J) >= 1 / ||R^-1||_F, less what the rounding of J^T J and of its factor can move it
+    lower = 1.0 / inv_norm - _GRAM_ROUNDING * math.sqrt(J.shape[0] + J.shape[1] ** 2) * fro
+    return lower > _CERTIFICATE_MARGIN * max(rank_tol, 1e-10) * fro
 
 
 def jacobian_rank(J: np.ndarray, rank_tol: float = 1e-10) -> int:
@@ -101,6 +115,10 @@ def jacobian_rank(J: np.ndarray, rank_tol: float = 1e-10) -> int:
     J = np.asarray(J, dtype=float)
     if J.ndim == 2 and J.shape[0] >= J.shape[1] > 0 and _full_rank_certified(J, rank_tol):
         return J.shape[1]
+    return _svd_rank(J, rank_tol)
+
+
+def _svd_rank(J: np.ndarray, rank_tol: float) -> int:
     sv = np.linalg.svd(J, compute_uv=False)
     return int(np.sum(sv > rank_tol * sv[0])) if sv.size and sv[0] > 0 else 0
 
@@ -114,12 +132,14 @@ def jacobian_validity(J: np.ndarray, rank_tol: float = 1e-10, min_rank: int | No
     J = np.asarray(J, dtype=float)
     if J.ndim != 2:
         return f"shape {J.shape} is not (M, n)"
+    need = min(J.shape) if min_rank is None else int(min_rank)
+    if J.shape[0] >= J.shape[1] > 0 and need <= J.shape[1] and _full_rank_certified(J, rank_tol):
+        return None  # certified full rank, hence also finite (J^T J is) and nonzero
     if not np.isfinite(J).all():
         return "estimate is not finite"
     if not J.any():
         return "estimate is all zero"
-    need = min(J.shape) if min_rank is None else int(min_rank)
-    rank = jacobian_rank(J, rank_tol)
+    rank = _svd_rank(J, rank_tol)
     if rank < need:
         return f"estimate has rank {rank} < {need}"
     return None
@@ -214,11 +234,11 @@ class JacobianHealth:
         Call before updating ``J`` with that sample. Returns the relative
         prediction error, or None when the sample is too small to judge.
         """
-        norm = math.sqrt(float(ds @ ds))
+        # BLAS norms: this runs on every estimator step
+        norm = float(blas.dnrm2(ds))
         if norm <= self.min_feature_step:
             return None
-        r = ds - J @ dq
-        err = _relative_error(math.sqrt(float(r @ r)), norm)
+        err = _relative_error(float(blas.dnrm2(ds - J @ dq)), norm)
         self.last_error = err
         if self.max_relative_error is None:
             return err
@@ -261,5 +281,5 @@ class JacobianHealth:
             self._raise(problem)
             return None if self.last_good is None else self.last_good.copy()
         if self.error_streak == 0:
-            self.last_good = np.array(J, dtype=float, copy=True)
+            self.last_good = J.copy() if type(J) is np.ndarray and J.dtype == np.float64 else np.array(J, dtype=float)
         return J

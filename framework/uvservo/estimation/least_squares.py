@@ -5,7 +5,11 @@ over the samples of a joint-space neighbourhood, ``dq_k = q_c - q_k``,
 ``ds_k = s_c - s_k``.
 
 The fit is solved for the correction ``D = J - J_prior`` through one SVD of
-the (weighted) ``dq`` matrix. Samples taken along a path do not span joint
+the (weighted) ``dq`` matrix or, with ``mu > 0`` large enough against
+``dq^T dq`` (at least 1e-8 of its trace), through the ``(n, n)`` regularised
+normal equations ``(dq^T dq + mu I) D^T = dq^T (ds - dq J_prior^T)`` by
+Cholesky: the same answer to round-off at a fraction of the cost. The
+diagnostics always come from the singular values of ``dq``. Samples taken along a path do not span joint
 space, so the neighbourhood is often rank-deficient: then ``D`` is zero on
 every direction the samples do not excite (``J`` keeps the prior there) and,
 with ``mu = 0``, the fit is exact along the excited directions (the
@@ -19,10 +23,12 @@ kernels underneath them.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
 
@@ -173,7 +179,8 @@ def _singular_values(A):
     """Singular values ``(min(K, n),)`` of a ``(K, n)`` array, descending."""
     if A.shape[0] == 0:
         return np.zeros(0)
-    _, sigma, _, info = lapack.dgesvd(A.T, compute_uv=0)
+    # the tall (K, n) problem (its Fortran copy is cheap) runs faster than the wide transpose
+    _, sigma, _, info = lapack.dgesvd(A, compute_uv=0)
     if info != 0:
         return np.linalg.svd(A, compute_uv=False)
     return sigma
@@ -192,10 +199,18 @@ def _svd_correction(A, B, regularization, rcond):
 
 
 #: The regularised normal equations are solved by Cholesky only when ``mu`` is at
-#: least this fraction of ``trace(A^T A)``: their condition number is then at most
-#: ~1e8, so they lose no more than ~1e-8 relative (usually ~1e-14); weaker
-#: regularisation goes through the SVD.
+#: least this fraction of ``trace(A^T A)``, and only when the factor proves their
+#: condition number at most ``_NORMAL_EQUATIONS_MAX_CONDITION``: their result then
+#: differs from the SVD's by ~1e-12 relative at most (measured: ~1e-13). Worse
+#: conditioned systems (e.g. samples along a path, which excite few directions)
+#: go through the SVD, which keeps the unexcited directions on the prior to ~1e-14.
 _NORMAL_EQUATIONS_MIN_RELATIVE_MU = 1e-8
+_NORMAL_EQUATIONS_MAX_CONDITION = 1e4
+
+
+@functools.lru_cache(maxsize=8)
+def _identity(n):
+    return np.eye(n)
 
 
 def _normal_correction(A, B, regularization):
@@ -204,28 +219,53 @@ def _normal_correction(A, B, regularization):
     ``(A^T A + mu I) D = A^T B`` by Cholesky; None when that is not numerically
     safe (``mu`` too small against ``A^T A``, or the factorisation fails).
     """
-    G = A.T @ A
-    trace = float(np.trace(G))
-    if not regularization >= _NORMAL_EQUATIONS_MIN_RELATIVE_MU * trace:
-        return None
-    G.flat[:: G.shape[0] + 1] += regularization
-    R, info = lapack.dpotrf(G, lower=0, clean=0, overwrite_a=1)
+    # BLAS and LAPACK directly, on transposed (Fortran-ordered) views: no copies, and
+    # none of numpy's per-call overhead, which dominates at n = 6
+    if not regularization >= _NORMAL_EQUATIONS_MIN_RELATIVE_MU * float(blas.dnrm2(A.ravel())) ** 2:
+        return None  # trace(A^T A) = ||A||_F^2
+    At = A.T
+    G = blas.dsyrk(1.0, At, beta=1.0, c=regularization * _identity(At.shape[0]), overwrite_c=1)
+    R, info = lapack.dpotrf(G, lower=0, clean=1, overwrite_a=1)
     if info != 0:
         return None
-    # (B^T A)^T is Fortran-ordered, which dpotrs takes without a copy
-    D, info = lapack.dpotrs(R, (B.T @ A).T, lower=0, overwrite_b=1)
+    Rinv, info = lapack.dtrtri(R, lower=0)
+    # cond(G) = cond(R)^2 <= (||R||_F ||R^-1||_F)^2
+    if info != 0 or not (
+        float(blas.dnrm2(R.ravel(order="K"))) * float(blas.dnrm2(Rinv.ravel(order="K")))
+        <= math.sqrt(_NORMAL_EQUATIONS_MAX_CONDITION)
+    ):
+        return None
+    D, info = lapack.dpotrs(R, blas.dgemm(1.0, At, B.T, trans_b=1), lower=0, overwrite_b=1)
     return D if info == 0 else None
 
 
-def _diagnostics(A_sigma, n, K_used, resid, w, wsum, rcond, offset):
-    sv = np.zeros(n)
-    sv[: A_sigma.size] = A_sigma
+def _minus_map(ds, dq, J):
+    """``ds - dq J^T (K, M)`` in one BLAS call (a C-ordered view of its Fortran result)."""
+    if 0 in dq.shape or 0 in J.shape:
+        return ds - dq @ J.T  # the wrappers reject empty operands
+    return blas.dgemm(-1.0, J.T, dq.T, beta=1.0, c=ds.T, trans_a=1).T
+
+
+def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset):
+    """:class:`LstsqDiagnostics` from the singular values ``sigma`` (descending) and the residuals."""
+    if sigma.size == n:
+        sv = sigma
+    else:
+        sv = np.zeros(n)
+        sv[: sigma.size] = sigma
     smax = float(sv[0]) if n else 0.0
-    rank = int(np.count_nonzero(sv > rcond * smax)) if smax > 0 else 0
-    condition = float(sv[0] / sv[-1]) if rank == n else float("inf")
+    if smax > 0:
+        cut = rcond * smax
+        # descending: full rank unless the smallest is at or below the cutoff
+        rank = n if float(sv[-1]) > cut else int(np.count_nonzero(sv > cut))
+    else:
+        rank = 0
+    condition = smax / float(sv[-1]) if rank == n else float("inf")
     if wsum > 0:
-        sq = np.einsum("km,km->k", resid, resid)
-        rms = float(np.sqrt((sq.sum() if w is None else w @ sq) / wsum))
+        if w is None:
+            rms = float(blas.dnrm2(resid.ravel())) / math.sqrt(wsum)
+        else:
+            rms = math.sqrt(float(w @ np.einsum("km,km->k", resid, resid)) / wsum)
     else:
         rms = 0.0
     return LstsqDiagnostics(
@@ -239,7 +279,7 @@ def _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
     dq_fit, ds_fit, mean_q, mean_s = _centre(dq, ds, w, fit_offset)
     if w is None:
         A = dq_fit
-        B = ds_fit - dq_fit @ J0.T
+        B = _minus_map(ds_fit, dq_fit, J0)
         wsum = float(K)
         K_used = K
     else:
@@ -249,11 +289,17 @@ def _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
         wsum = float(w.sum())
         K_used = int(np.count_nonzero(w))
     if K > 0:
-        correction, sigma = _svd_correction(A, B, regularization, rcond)
+        # the diagnostics need the singular values in any case; the correction comes from
+        # the small normal equations when they are safe, else from the full SVD
+        correction = _normal_correction(A, B, regularization) if regularization > 0 else None
+        if correction is None:
+            correction, sigma = _svd_correction(A, B, regularization, rcond)
+        else:
+            sigma = _singular_values(A)
         J = J0 + correction.T
     else:
         sigma = np.zeros(0)
         J = J0.copy()
-    resid = ds_fit - dq_fit @ J.T
+    resid = _minus_map(ds_fit, dq_fit, J)
     offset = mean_s - J @ mean_q if mean_q is not None else None
     return J, _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset)

@@ -100,7 +100,8 @@ class SampleMemory:
         self._q[slot] = q
         self._s[slot] = s
         self._count += 1
-        if self._count - max(self._tree_upto, self.oldest) > self.rebuild_every:
+        oldest = max(self._first, self._count - self.capacity)
+        if self._count - max(self._tree_upto, oldest) > self.rebuild_every:
             self._rebuild()
         return seq
 
@@ -156,11 +157,15 @@ class SampleMemory:
         q_c = as_vector(q_c, self.n_joints, "q_c", "SampleMemory.neighbours")
         if not radius > 0:
             raise ValueError(f"SampleMemory.neighbours: radius must be > 0, got {radius}")
-        seqs, slots, _ = self._neighbourhood(q_c, radius)
-        return seqs, self._q[slots], self._s[slots]
+        seqs, slots, _, _ = self._neighbourhood(q_c, radius)
+        return seqs, self._q.take(slots, axis=0), self._s.take(slots, axis=0)
 
-    def _neighbourhood(self, q_c: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Unchecked query: ascending ``seqs (K,)``, their ring ``slots (K,)`` and ``||q_c - q_p|| (K,)``."""
+    def _neighbourhood(self, q_c: np.ndarray, radius: float):
+        """Unchecked query of the samples with ``||q_c - q_p|| < radius``.
+
+        Returns ascending ``seqs (K,)``, their ring ``slots (K,)`` (rows of
+        ``_q`` and ``_s``), the distances ``(K,)`` and ``Q - q_c (K, n)``.
+        """
         count = self._count
         oldest = max(self._first, count - self.capacity)
         start = max(self._tree_upto, oldest)
@@ -168,19 +173,20 @@ class SampleMemory:
             # sorted tree indices, then the recent samples: ascending sequence numbers
             idx = self._tree.query_ball_point(q_c, radius * (1.0 + _RADIUS_SLACK), return_sorted=True)
             base = self._tree_first
-            seqs = np.array(idx + list(range(start - base, count - base)) if idx else range(start - base, count - base),
-                            dtype=np.int64)
+            idx.extend(range(start - base, count - base))
+            seqs = np.fromiter(idx, np.int64, len(idx))
             seqs += base
             if seqs.size and seqs[0] < oldest:  # evicted since the rebuild
-                seqs = seqs[seqs >= oldest]
+                seqs = seqs.compress(seqs >= oldest)
         else:
             seqs = np.arange(start, count, dtype=np.int64)
         slots = seqs % self.capacity
-        diff = self._q[slots]
+        diff = self._q.take(slots, axis=0)
         diff -= q_c
         # the arithmetic of np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
-        diff *= diff
-        d = np.add.reduce(diff, axis=1)
+        d = np.add.reduce(diff * diff, axis=1)
         np.sqrt(d, out=d)
         keep = d < radius
-        return seqs[keep], slots[keep], d[keep]
+        if np.count_nonzero(keep) == keep.size:
+            return seqs, slots, d, diff
+        return seqs.compress(keep), slots.compress(keep), d.compress(keep), diff.compress(keep, axis=0)

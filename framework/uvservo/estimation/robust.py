@@ -9,11 +9,14 @@ zero-mean residuals are centred at 0), re-estimated every iteration.
 The iterations solve the weighted fit through the ``(n, n)`` regularised
 normal equations when that is numerically safe (see
 :mod:`~uvservo.estimation.least_squares`); only the final fit's
-diagnostics need the singular values.
+diagnostics need the singular values. ``dq``, ``ds - dq J_prior^T`` and
+their weighted means are kept side by side in one array, so each iteration
+centres them with one product.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -22,7 +25,6 @@ import numpy as np
 from uvservo.estimation.checks import as_matrix, as_sample_rows
 from uvservo.estimation.least_squares import (
     LstsqDiagnostics,
-    _centre,
     _diagnostics,
     _normal_correction,
     _singular_values,
@@ -91,10 +93,9 @@ def _median(x):
     """``np.median`` of a finite, nonempty 1-D array, without its generic machinery."""
     k = x.size
     h = k // 2
-    if k % 2:
-        return float(np.partition(x, h)[h])
-    p = np.partition(x, (h - 1, h))
-    return float((p[h - 1] + p[h]) / 2.0)
+    # the same order statistics; a full sort is the cheaper call for the usual small K
+    p = np.sort(x) if k <= 256 else np.partition(x, (h,) if k % 2 else (h - 1, h))
+    return float(p[h]) if k % 2 else float((p[h - 1] + p[h]) / 2.0)
 
 
 def _median_rows(X):
@@ -141,10 +142,7 @@ class RobustDiagnostics:
         return self.fit.condition
 
 
-def _residual_norms(dq, ds, J, offset):
-    r = ds - dq @ J.T
-    if offset is not None:
-        r -= offset
+def _row_norms(r):
     return np.sqrt(np.einsum("km,km->k", r, r))
 
 
@@ -218,53 +216,72 @@ def solve_jacobian_irls(
     )
 
 
-def _weighted_fit(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
-    """``J, offset`` of the weighted fit (no diagnostics); ``w`` has a positive entry."""
-    dq_fit, ds_fit, mean_q, mean_s = _centre(dq, ds, w, fit_offset)
-    sw = np.sqrt(w)[:, None]
+def _weighted_fit(DB, n, w, J0, regularization, fit_offset, rcond=1e-10):
+    """One IRLS solve, without diagnostics; ``w (K,)`` has a positive entry.
+
+    ``DB = [dq, ds - dq J0^T]`` ``(K, n + M)`` is fixed over the iterations.
+    Returns ``J``, the offset (None unless ``fit_offset``), the correction
+    ``D = (J - J0)^T (n, M)``, the (weighted-mean-)centred ``DB`` and ``sum w``:
+    the residuals of the fit are ``DB_fit[:, n:] - DB_fit[:, :n] D``.
+    """
+    wsum = float(w.sum())
+    if fit_offset:
+        mean = (w @ DB) / wsum  # [mean_q, mean_s - J0 mean_q]
+        DB_fit = DB - mean
+    else:
+        DB_fit = DB
+    dq_fit = DB_fit[:, :n]
+    wcol = w[:, None]
+    sw = np.sqrt(wcol)
     A = sw * dq_fit
-    B = sw * (ds_fit - dq_fit @ J0.T)
+    B = sw * DB_fit[:, n:]
     D = _normal_correction(A, B, regularization) if regularization > 0 else None
     if D is None:
         D, _ = _svd_correction(A, B, regularization, rcond)
     J = J0 + D.T
-    offset = mean_s - J @ mean_q if mean_q is not None else None
-    return J, offset
+    offset = mean[n:] - D.T @ mean[:n] if fit_offset else None  # = mean_s - J mean_q
+    return J, offset, D, DB_fit, wsum
 
 
-def _fit_diagnostics(dq, ds, w, J, offset, fit_offset, rcond=1e-10):
-    """What :func:`~uvservo.estimation.least_squares.solve_jacobian_lstsq` reports for the weighted fit ``J``."""
-    n = dq.shape[1]
-    dq_fit, ds_fit, _, _ = _centre(dq, ds, w, fit_offset)
-    sigma = _singular_values(np.sqrt(w)[:, None] * dq_fit)
-    resid = ds_fit - dq_fit @ J.T
-    return _diagnostics(sigma, n, int(np.count_nonzero(w)), resid, w, float(w.sum()), rcond, offset)
+def _frobenius(X):
+    """``np.linalg.norm(X)``, the same arithmetic without its generic dispatch."""
+    x = X.ravel()
+    return math.sqrt(float(x @ x))
 
 
 def _solve_irls(
     dq, ds, loss, tuning_constant, max_iterations, tol, J_init, J0, regularization, fit_offset,
-    min_scale=None, max_scale=None,
+    min_scale=None, max_scale=None, rcond=1e-10,
 ):
     """Unchecked :func:`solve_jacobian_irls`; ``J0 (M, n)`` is the prior (zeros for none)."""
-    K = dq.shape[0]
+    K, n = dq.shape
     if min_scale is None:
-        norms = np.sqrt(np.einsum("km,km->k", ds, ds))
-        min_scale = 1e-9 * _median(norms) if K else 0.0
+        min_scale = 1e-9 * _median(_row_norms(ds)) if K else 0.0
         min_scale = max(min_scale, 1e-300)
+    min_scale = float(min_scale)
+    DB = np.empty((K, n + ds.shape[1]))
+    DB[:, :n] = dq
+    B = DB[:, n:]
+    np.subtract(ds, dq @ J0.T, out=B)  # ds - dq J0^T
 
     if J_init is None:
-        J, fit = _solve_lstsq(dq, ds, None, J0, regularization, fit_offset)
+        J, fit = _solve_lstsq(dq, ds, None, J0, regularization, fit_offset, rcond)
         offset = fit.offset
+        resid = ds - dq @ J.T
     else:
         J = np.array(J_init, dtype=float, copy=True)
-        offset = _median_rows(ds - dq @ J.T) if (fit_offset and K) else None
+        # the estimator starts from its prior: then the residuals are B already
+        resid = B.copy() if J_init is J0 else ds - dq @ J.T
+        offset = _median_rows(resid) if (fit_offset and K) else None
         fit = None
+    if offset is not None:
+        resid -= offset
 
     stages = ["huber", "tukey"] if (loss == "tukey" and J_init is None) else [loss]
-    w = np.ones(K)
-    w_fit = None  # weights of the last weighted solve, whose diagnostics are reported
-    scale = float(min_scale)
+    w = None
+    scale = min_scale
     cap = None if max_scale is None else max(max_scale, min_scale)
+    last = None  # the last weighted solve, whose diagnostics are reported
     total = 0
     converged = False
     for stage in stages:
@@ -273,23 +290,27 @@ def _solve_irls(
         converged = False
         for _ in range(max_iterations):
             total += 1
-            e = _residual_norms(dq, ds, J, offset)
-            scale = max(_MAD_TO_SIGMA * _median(e), float(min_scale)) if K else float(min_scale)
+            e = _row_norms(resid)
+            scale = max(_MAD_TO_SIGMA * _median(e), min_scale) if K else min_scale
             if cap is not None:
                 scale = min(scale, cap)
             w = weight_fn(e / scale, c)
-            if not (w > 0).any():
+            if not w.any():  # the weights are >= 0
                 # every sample rejected: nothing to fit, keep the current J
                 break
-            J_new, offset = _weighted_fit(dq, ds, w, J0, regularization, fit_offset)
-            w_fit = w
-            step = float(np.linalg.norm(J_new - J))
+            J_new, offset, D, DB_fit, wsum = _weighted_fit(DB, n, w, J0, regularization, fit_offset, rcond)
+            last = (w, D, DB_fit, wsum, offset)
+            # ds - dq J^T - offset, from the centred samples
+            resid = DB_fit[:, n:] - DB_fit[:, :n] @ D
+            step = _frobenius(J_new - J)
             J = J_new
-            if step <= tol * (1.0 + float(np.linalg.norm(J))):
+            if step <= tol * (1.0 + _frobenius(J)):
                 converged = True
                 break
-    if w_fit is not None:
-        fit = _fit_diagnostics(dq, ds, w_fit, J, offset, fit_offset)
+    if last is not None:
+        w_fit, D, DB_fit, wsum, offset_fit = last
+        sigma = _singular_values(np.sqrt(w_fit)[:, None] * DB_fit[:, :n])
+        fit = _diagnostics(sigma, n, int(np.count_nonzero(w_fit)), resid, w_fit, wsum, rcond, offset_fit)
     elif fit is None:
-        J, fit = _solve_lstsq(dq, ds, w, J0, regularization, fit_offset)
+        J, fit = _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond)
     return J, RobustDiagnostics(fit=fit, weights=w, scale=scale, iterations=total, converged=converged)
