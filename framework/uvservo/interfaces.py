@@ -142,8 +142,9 @@ class ImagePoints:
         missing = ~np.all(np.isfinite(xy), axis=1) if self.missing is None else np.asarray(self.missing, bool)
         if missing.shape != (len(xy),):
             raise ValueError(f"ImagePoints.missing must have shape ({len(xy)},), got {missing.shape}")
-        xy = xy.copy()
-        xy[missing] = np.nan
+        if missing.any():
+            xy = xy.copy()
+            xy[missing] = np.nan
         object.__setattr__(self, "xy", xy)
         object.__setattr__(self, "ids", ids)
         object.__setattr__(self, "missing", missing)

@@ -8,6 +8,7 @@ estimator and control law see image points and joint angles alone.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any, Callable
@@ -272,17 +273,17 @@ class Pipeline:
                 record.points.append(points)
                 record.T_world_cam.append(T_world_cam)
                 s = feature.compute(p_i, points, p_d)
-                if s.shape != s_d.shape or not np.all(np.isfinite(s)):
+                if s.shape != s_d.shape or not np.isfinite(s).all():
                     raise DegenerateGeometryError(
                         f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
                     )
                 e = s - s_d
                 record.s.append(s)
                 record.error.append(e)
-                enorm = float(np.linalg.norm(e))
+                enorm = math.sqrt(float(e @ e))
                 e0 = enorm if e0 is None else e0
                 d = points - p_d
-                pixel_error = float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+                pixel_error = float(np.sqrt(np.einsum("ij,ij->i", d, d).max()))
                 if progress:
                     progress.show(k, enorm, pixel_error)
                 if goal is not None and not goal.done:
@@ -312,9 +313,9 @@ class Pipeline:
                     J_r = self._explore(lambda: feature.compute(p_i, self._points(scene), p_d), feed=False)
                     record.nu.append(jacobian_error(J_r, J))
                 qdot = self.control.velocity(s, s_target, J, J_d)
-                if qdot.shape == (n,) and np.all(np.isfinite(qdot)):
+                if qdot.shape == (n,) and np.isfinite(qdot).all():
                     qdot = self.control.constrain(q, qdot, limits, rc.dt_s)
-                if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):
+                if qdot.shape != (n,) or not np.isfinite(qdot).all():
                     raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
                 robot.apply_velocity(qdot, rc.dt_s)
                 record.qdot.append(qdot)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from uvservo.errors import SingularJacobianError
 
@@ -18,9 +19,12 @@ def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max
     Raises SingularJacobianError when ``J`` is not finite, or (undamped) when
     its condition number exceeds ``max_condition``.
     """
-    if not np.all(np.isfinite(J)):
+    if not np.isfinite(J).all():
         raise SingularJacobianError("the Jacobian has non-finite entries")
-    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    # LAPACK directly: half the per-call cost of np.linalg.svd on a (27, 6) matrix
+    U, sv, Vt, info = lapack.dgesdd(J, full_matrices=0)
+    if info != 0:
+        raise SingularJacobianError(f"the SVD of the Jacobian did not converge (LAPACK info {info})")
     if sv.size == 0 or sv[0] == 0.0:
         raise SingularJacobianError("the Jacobian is zero")
     if damping > 0.0:
@@ -50,7 +54,7 @@ def adaptive_gain(error_norm: float, gain_at_zero: float, gain_at_infinity: floa
 
 def saturate(qdot: np.ndarray, max_speed: float) -> np.ndarray:
     """Scale ``qdot`` uniformly so that no component exceeds ``max_speed`` (keeps its direction)."""
-    peak = float(np.max(np.abs(qdot))) if qdot.size else 0.0
+    peak = float(np.abs(qdot).max()) if qdot.size else 0.0
     if peak > max_speed:
         return qdot * (max_speed / peak)
     return qdot
@@ -64,19 +68,16 @@ def respect_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt
     """
     from uvservo.errors import JointLimitError
 
-    lower = limits[:, 0] + margin
-    upper = limits[:, 1] - margin
-    step = qdot * dt
-    room = np.where(step > 0, upper - q, lower - q)
-    moving = step != 0.0
-    blocked = moving & (room * step <= 0.0)
-    if blocked.any():
-        j = int(np.flatnonzero(blocked)[0])
-        raise JointLimitError(
-            f"joint {j + 1} is at {np.degrees(q[j]):.2f} deg, within {np.degrees(margin):.2f} deg of its "
-            f"{'upper' if step[j] > 0 else 'lower'} limit, and the command drives it further out"
-        )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratios = np.where(moving, room / np.where(moving, step, 1.0), np.inf)
-    scale = min(1.0, float(ratios.min()))
+    # six joints: plain floats beat array calls here (this runs every step)
+    scale = 1.0
+    for j, (qj, vj, (lo, hi)) in enumerate(zip(q.tolist(), (qdot * dt).tolist(), limits.tolist())):
+        if vj == 0.0:
+            continue
+        room = (hi - margin - qj) if vj > 0.0 else (lo + margin - qj)
+        if room * vj <= 0.0:
+            raise JointLimitError(
+                f"joint {j + 1} is at {np.degrees(qj):.2f} deg, within {np.degrees(margin):.2f} deg of its "
+                f"{'upper' if vj > 0 else 'lower'} limit, and the command drives it further out"
+            )
+        scale = min(scale, room / vj)
     return qdot * scale if scale < 1.0 else qdot

@@ -21,10 +21,12 @@ def camera_matrix(K: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
 
 def project_points(K: np.ndarray, T_world_cam: np.ndarray, points_world: np.ndarray, min_depth: float = 1e-9) -> np.ndarray:
     """Pixels ``(N, 2)`` of ``points_world (N, 3)``; NaN for points with depth below ``min_depth``."""
-    T_cam_world = invert_transform(T_world_cam)
-    X = points_world @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+    R = T_world_cam[:3, :3]
+    # camera coordinates (p - t) R, then K
+    X = (points_world - T_world_cam[:3, 3]) @ R
+    h = X @ K.T
     z = X[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = (X @ K.T)[:, :2] / z[:, None]
-    uv[z < min_depth] = np.nan
-    return uv
+    hidden = z < min_depth
+    if hidden.any():
+        z = np.where(hidden, np.nan, z)
+    return h[:, :2] / z[:, None]

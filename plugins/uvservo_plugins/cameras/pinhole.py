@@ -35,6 +35,7 @@ class PinholeCamera(Camera):
         c = self.config
         cx, cy = c.principal_point_px or (c.image_width_px / 2.0, c.image_height_px / 2.0)
         self.K = intrinsic_matrix(c.focal_length_px, cx, cy)
+        self._size = np.array([c.image_width_px, c.image_height_px], dtype=float)
         self._rng = np.random.default_rng(0)
 
     @property
@@ -49,6 +50,7 @@ class PinholeCamera(Camera):
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
         if c.noise_std_px > 0:
             xy = xy + self._rng.normal(0.0, c.noise_std_px, xy.shape)
-        outside = (xy[:, 0] < 0) | (xy[:, 0] > c.image_width_px) | (xy[:, 1] < 0) | (xy[:, 1] > c.image_height_px)
-        xy[outside] = np.nan
-        return Observation(image_size=self.image_size, points=xy, ids=scene.ids.copy())
+        outside = ((xy < 0.0) | (xy > self._size)).any(axis=1)
+        if outside.any():
+            xy[outside] = np.nan
+        return Observation(image_size=self.image_size, points=xy, ids=scene.ids)

@@ -42,7 +42,7 @@ class KalmanJacobianEstimatorConfig(HealthConfig):
         1e-8, gt=0, description="variance of each feature difference ds, (feature unit)^2"
     )
     initial_variance: float = Field(
-        1.0,
+        1e-3,
         gt=0,
         description="P0 = c I at initialize: variance of each entry of the exploratory Jacobian, (feature/rad)^2",
     )

@@ -70,6 +70,7 @@ class FrameFeature(ProjectiveFeature):
         full_desired = self.values(self.P_desired)
         full_views = [self.values(self.camera(np.asarray(v, float))) for v in (initial, *auxiliary)]
         self.selected = self.select_elements([full_views[0], full_desired, *full_views[1:]])
+        self._all_selected = self.selected.size == full_desired.size
         return full_desired[self.selected]
 
     def fix_frame(self) -> None:
@@ -89,18 +90,21 @@ class FrameFeature(ProjectiveFeature):
             raise ValueError(
                 f"{type(self).__name__}: expected current points of shape ({self.points.shape[0]}, 2), got {current.shape}"
             )
-        visible = np.all(np.isfinite(current), axis=1)
+        if np.isfinite(current).all():
+            return self._N_current @ self.frame.camera(current)
+        visible = np.isfinite(current).all(axis=1)
         if visible.sum() < self.min_points:
             lost = np.flatnonzero(~visible).tolist()
             raise LostFeaturesError(
                 f"{type(self).__name__}: points {lost} are missing; {int(visible.sum())} remain "
                 f"but at least {self.min_points} are needed"
             )
-        return self._N_current @ self.frame.camera(current, None if visible.all() else visible)
+        return self._N_current @ self.frame.camera(current, visible)
 
     @abstractmethod
     def values(self, P_current: np.ndarray) -> np.ndarray:
         """Every element ``(K,)`` of the feature for the current camera."""
 
     def compute(self, initial, current, desired):
-        return self.values(self.camera(current))[self.selected]
+        values = self.values(self.camera(current))
+        return values if self._all_selected else values[self.selected]

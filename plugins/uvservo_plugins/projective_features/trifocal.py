@@ -91,8 +91,7 @@ class TrifocalFeature(FrameFeature):
     def compute(self, initial, current, desired):
         if self.config.method == "resection":
             return super().compute(initial, current, desired)
-        full = self._six_point(initial, current, desired)
-        return full[self.selected]
+        return self._six_point(initial, current, desired)[self.selected]
 
     def _six_point(self, initial, current, desired):
         # the candidate (of up to three) nearest the frame's estimate: continuity
