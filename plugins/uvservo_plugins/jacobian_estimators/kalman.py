@@ -23,11 +23,10 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from pydantic import Field
 
-from uvservo.errors import SingularJacobianError
-from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
-from uvservo.estimation.health import HealthConfig, JacobianHealth
+from uvservo.estimation.health import HealthConfig
 from uvservo.estimation.kalman import kalman_measurement_matrix
-from uvservo.interfaces import JacobianEstimator
+
+from ._recursive import RecursiveJacobianEstimator
 
 __all__ = ["KalmanJacobianEstimatorConfig", "KalmanJacobianEstimator"]
 
@@ -56,29 +55,14 @@ class KalmanJacobianEstimatorConfig(HealthConfig):
     )
 
 
-class KalmanJacobianEstimator(JacobianEstimator):
+class KalmanJacobianEstimator(RecursiveJacobianEstimator):
     """Starts from the exploratory Jacobian, then one predict + update per sample."""
 
     Config = KalmanJacobianEstimatorConfig
 
-    def __init__(self, config: KalmanJacobianEstimatorConfig | None = None, **params):
-        super().__init__(config, **params)
-        self._health = JacobianHealth.from_config(self.config)
-        self._n: int | None = None
-        self._m: int | None = None
-        self._clear()
-
     def _clear(self) -> None:
         self._kf: KalmanFilter | None = None
-        self._J: np.ndarray | None = None
-        self._q_prev: np.ndarray | None = None
-        self._s_prev: np.ndarray | None = None
-        self._health.reset()
-
-    @property
-    def health(self) -> JacobianHealth:
-        """The estimate's health tracker (read it, do not drive it)."""
-        return self._health
+        super()._clear()
 
     @property
     def filter(self) -> KalmanFilter | None:
@@ -92,16 +76,6 @@ class KalmanJacobianEstimator(JacobianEstimator):
         if self.config.covariance == "shared":
             return np.kron(np.eye(self._m), self._kf.P)
         return self._kf.P.copy()
-
-    def reset(self, n_joints: int, n_features: int) -> None:
-        """Start a run with ``n_joints`` joints and ``n_features`` features; forget everything."""
-        self._n, self._m = check_sizes(f"{type(self).__name__}.reset", n_joints, n_features)
-        self._clear()
-
-    def _sizes(self, where: str) -> tuple[int, int]:
-        if self._n is None:
-            raise RuntimeError(f"{type(self).__name__}.{where}: call reset(n_joints, n_features) first")
-        return self._n, self._m
 
     def _new_filter(self, J: np.ndarray) -> KalmanFilter:
         n, m = self._n, self._m
@@ -124,27 +98,17 @@ class KalmanJacobianEstimator(JacobianEstimator):
             return kf.x.T.copy()
         return kf.x.reshape(self._m, self._n).copy()
 
-    def update(self, q: np.ndarray, s: np.ndarray) -> None:
-        """Feed a sample: joints ``q (n,)`` rad, features ``s (M,)``."""
-        n, m = self._sizes("update")
-        where = f"{type(self).__name__}.update"
-        q = as_vector(q, n, "q", where)
-        s = as_vector(s, m, "s", where)
-        if self._kf is None or self._q_prev is None:
-            self._q_prev, self._s_prev = q, s
-            return
-        dq = q - self._q_prev
-        if float(np.linalg.norm(dq)) <= self.config.min_joint_step_rad:
-            return
-        ds = s - self._s_prev
-        self._health.observe(self._J, dq, ds)
+    def _seed(self, J: np.ndarray) -> None:
+        self._kf = self._new_filter(J)
+
+    def _step(self, dq: np.ndarray, ds: np.ndarray) -> None:
         kf = self._kf
         P_before = kf.P.copy()
         kf.predict()
         if self.config.covariance == "shared":
             kf.update(ds[None, :], H=dq[None, :])
         else:
-            kf.update(ds[:, None], H=kalman_measurement_matrix(dq, m))
+            kf.update(ds[:, None], H=kalman_measurement_matrix(dq, self._m))
         J_new = self._state_jacobian(kf)
         accepted = self._health.accept(J_new)
         if accepted is J_new:
@@ -154,33 +118,3 @@ class KalmanJacobianEstimator(JacobianEstimator):
             kf.P = P_before
             self._J = accepted
             kf.x = accepted.T.copy() if self.config.covariance == "shared" else accepted.reshape(-1, 1).copy()
-        self._q_prev, self._s_prev = q, s
-
-    def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """The current estimate ``J (M, n)`` (a copy); ``q (n,)`` rad is checked only."""
-        n, _ = self._sizes("jacobian")
-        as_vector(q, n, "q", f"{type(self).__name__}.jacobian")
-        if self._J is None:
-            raise SingularJacobianError(
-                f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
-                "exploratory Jacobian (eq. 7-8) first"
-            )
-        return self._J.copy()
-
-    def needs_exploration(self, q: np.ndarray) -> bool:
-        """True before :meth:`initialize` and while the health tracker requests it."""
-        n, _ = self._sizes("needs_exploration")
-        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
-        return self._J is None or self._health.needs_exploration
-
-    def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
-        """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``; reset P."""
-        n, m = self._sizes("initialize")
-        where = f"{type(self).__name__}.initialize"
-        q = as_vector(q, n, "q", where)
-        s = as_vector(s, m, "s", where)
-        J = check_seed_jacobian(J, (m, n), where)
-        self._health.start(J)
-        self._J = J.copy()
-        self._kf = self._new_filter(self._J)
-        self._q_prev, self._s_prev = q, s

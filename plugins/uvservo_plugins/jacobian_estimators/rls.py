@@ -8,11 +8,10 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from uvservo.errors import SingularJacobianError
-from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
-from uvservo.estimation.health import HealthConfig, JacobianHealth
+from uvservo.estimation.health import HealthConfig
 from uvservo.estimation.rls import rls_update
-from uvservo.interfaces import JacobianEstimator
+
+from ._recursive import RecursiveJacobianEstimator
 
 __all__ = ["RlsJacobianEstimatorConfig", "RlsJacobianEstimator"]
 
@@ -37,7 +36,7 @@ class RlsJacobianEstimatorConfig(HealthConfig):
     )
 
 
-class RlsJacobianEstimator(JacobianEstimator):
+class RlsJacobianEstimator(RecursiveJacobianEstimator):
     """Starts from the exploratory Jacobian, then one RLS step per sample.
 
     Each new sample is differenced against the previous one and fed to
@@ -46,54 +45,19 @@ class RlsJacobianEstimator(JacobianEstimator):
 
     Config = RlsJacobianEstimatorConfig
 
-    def __init__(self, config: RlsJacobianEstimatorConfig | None = None, **params):
-        super().__init__(config, **params)
-        self._health = JacobianHealth.from_config(self.config)
-        self._n: int | None = None
-        self._m: int | None = None
-        self._clear()
-
     def _clear(self) -> None:
-        self._J: np.ndarray | None = None
         self._P: np.ndarray | None = None
-        self._q_prev: np.ndarray | None = None
-        self._s_prev: np.ndarray | None = None
-        self._health.reset()
-
-    @property
-    def health(self) -> JacobianHealth:
-        """The estimate's health tracker (read it, do not drive it)."""
-        return self._health
+        super()._clear()
 
     @property
     def covariance(self) -> np.ndarray | None:
         """``(n, n)`` RLS covariance P (1/rad^2), None before initialize."""
         return None if self._P is None else self._P.copy()
 
-    def reset(self, n_joints: int, n_features: int) -> None:
-        """Start a run with ``n_joints`` joints and ``n_features`` features; forget everything."""
-        self._n, self._m = check_sizes(f"{type(self).__name__}.reset", n_joints, n_features)
-        self._clear()
+    def _seed(self, J: np.ndarray) -> None:
+        self._P = self.config.initial_covariance_per_rad2 * np.eye(self._n)
 
-    def _sizes(self, where: str) -> tuple[int, int]:
-        if self._n is None:
-            raise RuntimeError(f"{type(self).__name__}.{where}: call reset(n_joints, n_features) first")
-        return self._n, self._m
-
-    def update(self, q: np.ndarray, s: np.ndarray) -> None:
-        """Feed a sample: joints ``q (n,)`` rad, features ``s (M,)``."""
-        n, m = self._sizes("update")
-        where = f"{type(self).__name__}.update"
-        q = as_vector(q, n, "q", where)
-        s = as_vector(s, m, "s", where)
-        if self._J is None or self._q_prev is None:
-            self._q_prev, self._s_prev = q, s
-            return
-        dq = q - self._q_prev
-        if float(np.linalg.norm(dq)) <= self.config.min_joint_step_rad:
-            return
-        ds = s - self._s_prev
-        self._health.observe(self._J, dq, ds)
+    def _step(self, dq: np.ndarray, ds: np.ndarray) -> None:
         J_new, P_new = rls_update(
             self._J,
             self._P,
@@ -109,34 +73,4 @@ class RlsJacobianEstimator(JacobianEstimator):
         elif accepted is not None:
             # rolled back: the covariance that produced the bad estimate goes too
             self._J = accepted
-            self._P = self.config.initial_covariance_per_rad2 * np.eye(n)
-        self._q_prev, self._s_prev = q, s
-
-    def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """The current estimate ``J (M, n)`` (a copy); ``q (n,)`` rad is checked only."""
-        n, _ = self._sizes("jacobian")
-        as_vector(q, n, "q", f"{type(self).__name__}.jacobian")
-        if self._J is None:
-            raise SingularJacobianError(
-                f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
-                "exploratory Jacobian (eq. 7-8) first"
-            )
-        return self._J.copy()
-
-    def needs_exploration(self, q: np.ndarray) -> bool:
-        """True before :meth:`initialize` and while the health tracker requests it."""
-        n, _ = self._sizes("needs_exploration")
-        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
-        return self._J is None or self._health.needs_exploration
-
-    def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
-        """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``; reset P."""
-        n, m = self._sizes("initialize")
-        where = f"{type(self).__name__}.initialize"
-        q = as_vector(q, n, "q", where)
-        s = as_vector(s, m, "s", where)
-        J = check_seed_jacobian(J, (m, n), where)
-        self._health.start(J)
-        self._J = J.copy()
-        self._P = self.config.initial_covariance_per_rad2 * np.eye(n)
-        self._q_prev, self._s_prev = q, s
+            self._seed(accepted)
