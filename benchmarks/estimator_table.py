@@ -18,10 +18,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["EXPERIMENTS", "ESTIMATOR_NOTES", "Row", "run_one", "run_table", "markdown_table", "doc_page", "main"]
+from uvservo.experiments import Outcome, failures, format_number, markdown_table, run_config
+
+__all__ = ["EXPERIMENTS", "ESTIMATOR_NOTES", "run_one", "run_table", "doc_page", "main"]
 
 CONFIGS = Path(__file__).resolve().parents[1] / "examples" / "configs"
 COMMAND = "python benchmarks/estimator_table.py --out docs/estimators.md"
@@ -65,44 +66,13 @@ ESTIMATOR_NOTES: dict[str, str] = {
 }
 
 
-@dataclass(frozen=True)
-class Row:
-    """The measured outcome of one run."""
-
-    experiment: str
-    component: str
-    status: str
-    reason: str
-    iterations: int
-    explorations: int
-    position_error_mm: float
-    rotation_error_deg: float
-    max_retreat_m: float
-    points_left_image: bool
-
-
-def run_one(label: str, stem: str, overrides: tuple[str, ...], component: str, configs: Path = CONFIGS) -> Row:
+def run_one(label: str, stem: str, overrides: tuple[str, ...], component: str, configs: Path = CONFIGS) -> Outcome:
     """Run config ``stem`` with ``overrides`` and ``estimator.name=component``."""
-    import uvservo
-    from uvservo import Pipeline
-
-    config = uvservo.load_config(configs / f"{stem}.toml", ["run.progress=false", *overrides, f"estimator.name={component}"])
-    record = Pipeline.from_config(config).run(config.scenario)
-    return Row(
-        experiment=label,
-        component=component,
-        status=record.status,
-        reason=record.reason,
-        iterations=record.iterations,
-        explorations=len(record.explorations),
-        position_error_mm=1e3 * record.final_position_error_m,
-        rotation_error_deg=record.final_rotation_error_deg,
-        max_retreat_m=record.max_retreat_m,
-        points_left_image=record.points_left_image,
-    )
+    record = run_config(configs / f"{stem}.toml", [*overrides, f"estimator.name={component}"])
+    return Outcome.from_record(record, label, component)
 
 
-def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verbose: bool = False) -> list[Row]:
+def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verbose: bool = False) -> list[Outcome]:
     """Every (experiment, estimator) pair, experiments outermost."""
     import uvservo
 
@@ -119,33 +89,7 @@ def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verb
     return rows
 
 
-def _num(x: float, digits: int) -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.{digits}f}"
-
-
-def markdown_table(rows: list[Row], component_header: str = "estimator") -> str:
-    """The Markdown table of ``rows``."""
-    head = (
-        f"| experiment | {component_header} | status | iterations | explorations | position error (mm) "
-        "| rotation error (deg) | max retreat (m) | points left image |"
-    )
-    lines = [head, "|" + "---|" * 2 + "---|" + "---:|" * 5 + "---|"]
-    for r in rows:
-        status = "converged" if r.status == "converged" else f"**{r.status}**"
-        lines.append(
-            f"| {r.experiment} | {r.component} | {status} | {r.iterations} | {r.explorations} "
-            f"| {_num(r.position_error_mm, 3)} | {_num(r.rotation_error_deg, 4)} | {_num(r.max_retreat_m, 3)} "
-            f"| {'yes' if r.points_left_image else 'no'} |"
-        )
-    return "\n".join(lines)
-
-
-def failures(rows: list[Row]) -> str:
-    """A bullet list of the runs that did not converge, with their reasons."""
-    return "\n".join(f"- {r.experiment}, {r.component}: `{r.status}`: {r.reason}" for r in rows if r.status != "converged")
-
-
-def _observations(rows: list[Row]) -> list[str]:
+def _observations(rows: list[Outcome]) -> list[str]:
     """Facts computed from ``rows`` (no interpretation)."""
     out = []
     names = list(dict.fromkeys(r.component for r in rows))
@@ -177,7 +121,7 @@ def _observations(rows: list[Row]) -> list[str]:
                 f"{left} of {len(mine)} runs)."
             )
         outcomes = {
-            (r.status, r.iterations, _num(r.position_error_mm, 3), _num(r.rotation_error_deg, 4), _num(r.max_retreat_m, 3))
+            (r.status, r.iterations, format_number(r.position_error_mm, 3), format_number(r.rotation_error_deg, 4), format_number(r.max_retreat_m, 3))
             for r in mine
         }
         if len(mine) > 1 and len(outcomes) == 1:
@@ -197,7 +141,7 @@ def _observations(rows: list[Row]) -> list[str]:
     return out
 
 
-def doc_page(rows: list[Row]) -> str:
+def doc_page(rows: list[Outcome]) -> str:
     """The Markdown page ``docs/estimators.md``."""
     names = list(dict.fromkeys(r.component for r in rows))
     intro = "\n".join(f"- **`{n}`**: {ESTIMATOR_NOTES.get(n, '(third-party estimator)')}" for n in names)
@@ -228,7 +172,7 @@ the target centroid beyond the larger of its start and goal distances;
 *points left image* says whether any point was ever outside the image. A run
 converges when every point stays within `run.tolerance_px` of its goal.
 
-{markdown_table(rows)}
+{markdown_table(rows, "estimator")}
 
 Runs that did not converge:
 
@@ -254,7 +198,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verbose", action="store_true", help="report each run on stderr")
     args = parser.parse_args(argv)
     rows = run_table(args.estimators, args.configs, args.verbose)
-    print(markdown_table(rows))
+    print(markdown_table(rows, "estimator"))
     print()
     print(failures(rows))
     if args.out:

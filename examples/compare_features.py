@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from uvservo.experiments import Outcome, failures, format_number, markdown_table, run_config
+
 __all__ = [
     "EXPERIMENTS",
     "FEATURES",
@@ -34,8 +36,6 @@ __all__ = [
     "run_one",
     "run_all",
     "unlimited_reruns",
-    "markdown_table",
-    "failures",
     "plot",
     "doc_page",
     "main",
@@ -82,19 +82,9 @@ FEATURE_NOTES: dict[str, str] = {
 
 
 @dataclass
-class Run:
+class Run(Outcome):
     """The measured outcome of one run, with its trajectories for plotting."""
 
-    experiment: str
-    component: str
-    status: str
-    reason: str
-    iterations: int
-    explorations: int
-    position_error_mm: float
-    rotation_error_deg: float
-    max_retreat_m: float
-    points_left_image: bool
     centres: np.ndarray = field(repr=False)  # (K, 3) camera centres, world, m
     feature_error: np.ndarray = field(repr=False)  # (K,) |s - s_d| / |s_0 - s_d|
     image_error_px: np.ndarray = field(repr=False)  # (K,) largest point distance to its goal, px (NaN if lost)
@@ -103,12 +93,7 @@ class Run:
 
 def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, configs: Path = CONFIGS) -> Run:
     """Run config ``stem`` with ``overrides`` and ``feature.name=feature``."""
-    import uvservo
-    from uvservo import Pipeline
-
-    config = uvservo.load_config(configs / f"{stem}.toml", ["run.progress=false", *overrides, f"feature.name={feature}"])
-    record = Pipeline.from_config(config).run(config.scenario)
-    nan3 = np.full(3, np.nan)
+    record = run_config(configs / f"{stem}.toml", [*overrides, f"feature.name={feature}"])
     centres = np.array([T[:3, 3] for T in record.T_world_cam]).reshape(-1, 3)
     enorm = np.array([np.linalg.norm(e) for e in record.error])
     rel = enorm / enorm[0] if enorm.size and enorm[0] > 0 else enorm
@@ -117,20 +102,11 @@ def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, con
     else:
         image = np.array([])
     return Run(
-        experiment=label,
-        component=feature,
-        status=record.status,
-        reason=record.reason,
-        iterations=record.iterations,
-        explorations=len(record.explorations),
-        position_error_mm=1e3 * record.final_position_error_m,
-        rotation_error_deg=record.final_rotation_error_deg,
-        max_retreat_m=record.max_retreat_m,
-        points_left_image=record.points_left_image,
+        **Outcome.fields_of(record, label, feature),
         centres=centres,
         feature_error=rel,
         image_error_px=image,
-        goal=record.T_world_cam_desired[:3, 3] if record.T_world_cam_desired is not None else nan3,
+        goal=record.T_world_cam_desired[:3, 3] if record.T_world_cam_desired is not None else np.full(3, np.nan),
     )
 
 
@@ -144,32 +120,6 @@ def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -
                 print(f"  {label} {feature:<13} {run.status}", file=sys.stderr)
             runs.append(run)
     return runs
-
-
-def _num(x: float, digits: int) -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.{digits}f}"
-
-
-def markdown_table(runs: list[Run]) -> str:
-    """The Markdown table of ``runs``."""
-    lines = [
-        "| experiment | feature | status | iterations | explorations | position error (mm) "
-        "| rotation error (deg) | max retreat (m) | points left image |",
-        "|" + "---|" * 3 + "---:|" * 5 + "---|",
-    ]
-    for r in runs:
-        status = "converged" if r.status == "converged" else f"**{r.status}**"
-        lines.append(
-            f"| {r.experiment} | {r.component} | {status} | {r.iterations} | {r.explorations} "
-            f"| {_num(r.position_error_mm, 3)} | {_num(r.rotation_error_deg, 4)} | {_num(r.max_retreat_m, 3)} "
-            f"| {'yes' if r.points_left_image else 'no'} |"
-        )
-    return "\n".join(lines)
-
-
-def failures(runs: list[Run]) -> str:
-    """A bullet list of the runs that did not converge, with their reasons."""
-    return "\n".join(f"- {r.experiment}, {r.component}: `{r.status}`: {r.reason}" for r in runs if r.status != "converged")
 
 
 def plot(runs: list[Run], directory: Path) -> list[Path]:
@@ -318,7 +268,7 @@ the target centroid beyond the larger of its start and goal distances;
 converges when every point stays within `run.tolerance_px` of its goal, so
 the convergence test is the same whatever the feature.
 
-{markdown_table(runs)}
+{markdown_table(runs, "feature")}
 
 Runs that did not converge:
 
@@ -357,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verbose", action="store_true", help="report each run on stderr")
     args = parser.parse_args(argv)
     runs = run_all(args.features, args.configs, args.verbose)
-    print(markdown_table(runs))
+    print(markdown_table(runs, "feature"))
     print()
     print(failures(runs))
     reruns = unlimited_reruns(runs, args.configs)
