@@ -17,8 +17,6 @@ import numpy as np
 
 import uvservo
 from uvservo import Pipeline, Scene
-from uvservo.math.scenario import target_points
-from uvservo.math.transforms import transform_points
 
 ROOT = Path(__file__).resolve().parents[1]
 

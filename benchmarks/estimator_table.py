@@ -16,7 +16,6 @@ computes the same floating point; it takes a few seconds.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 

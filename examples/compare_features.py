@@ -19,14 +19,13 @@ the iteration, one curve per feature type.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from uvservo.experiments import Outcome, failures, format_number, markdown_table, run_config
+from uvservo.experiments import Outcome, failures, markdown_table, run_config
 
 __all__ = [
     "EXPERIMENTS",

@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-import pytest
+
 
 from uvservo.cli import main
 

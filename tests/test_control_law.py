@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import uvservo
 from uvservo.errors import ConfigError, JointLimitError, SingularJacobianError
-from uvservo.math.control import adaptive_gain, pseudo_inverse_solve, respect_joint_limits, saturate
+from uvservo.math.control import adaptive_gain, respect_joint_limits, saturate
 
 rng = np.random.default_rng(0)
 J = rng.normal(size=(12, 6))

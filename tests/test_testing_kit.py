@@ -6,7 +6,6 @@ from pydantic import BaseModel
 
 import uvservo
 from uvservo import testing
-from uvservo.config import ComponentConfig
 
 FreeCamera = uvservo.load("robots", "free-camera")
 Pinhole = uvservo.load("cameras", "pinhole")
