@@ -13,9 +13,10 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from uvservo.config import ComponentConfig
-from uvservo.interfaces import Camera, Observation, Scene
-from uvservo.math.projection import intrinsic_matrix, project_points
+from uvservo.interfaces import Observation, Scene
+from uvservo.math.projection import project_points
+
+from ._model import PinholeModelCamera, PinholeModelConfig
 
 __all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level"]
 
@@ -28,37 +29,17 @@ def marker_level(point_id: int, first_level: int, level_step: int) -> int:
     return first_level - level_step * int(point_id)
 
 
-class RenderedCameraConfig(ComponentConfig):
-    focal_length_px: float = Field(800.0, gt=0)
-    image_width_px: int = Field(1000, gt=0)
-    image_height_px: int = Field(1000, gt=0)
-    principal_point_px: tuple[float, float] | None = Field(None, description="default: the image centre")
+class RenderedCameraConfig(PinholeModelConfig):
     marker_radius_px: float = Field(6.0, gt=0.5, description="radius of each marker disc")
     first_level: int = Field(250, ge=1, le=255, description="grey level of the marker of id 0 (the brightest)")
     level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
     image_noise_std: float = Field(0.0, ge=0, description="std of Gaussian noise added to every pixel, grey levels")
-    min_depth_m: float = Field(1e-3, gt=0)
 
 
-
-class RenderedCamera(Camera):
+class RenderedCamera(PinholeModelCamera):
     """Renders marker discs; the observation carries the image only."""
 
     Config = RenderedCameraConfig
-
-    def __init__(self, config=None, **params):
-        super().__init__(config, **params)
-        c = self.config
-        cx, cy = c.principal_point_px or (c.image_width_px / 2.0, c.image_height_px / 2.0)
-        self.K = intrinsic_matrix(c.focal_length_px, cx, cy)
-        self._rng = np.random.default_rng(0)
-
-    @property
-    def image_size(self) -> tuple[int, int]:
-        return (self.config.image_width_px, self.config.image_height_px)
-
-    def reset(self, seed: int | None = None) -> None:
-        self._rng = np.random.default_rng(seed)
 
     def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
