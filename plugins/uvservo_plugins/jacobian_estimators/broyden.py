@@ -8,7 +8,7 @@ from pydantic import Field
 from uvservo.estimation.broyden import broyden_update
 from uvservo.estimation.health import HealthConfig
 
-from ._recursive import RecursiveJacobianEstimator
+from ._base import RecursiveJacobianEstimator
 
 __all__ = ["BroydenJacobianEstimatorConfig", "BroydenJacobianEstimator"]
 

@@ -26,7 +26,7 @@ from pydantic import Field
 from uvservo.estimation.health import HealthConfig
 from uvservo.estimation.kalman import kalman_measurement_matrix
 
-from ._recursive import RecursiveJacobianEstimator
+from ._base import RecursiveJacobianEstimator
 
 __all__ = ["KalmanJacobianEstimatorConfig", "KalmanJacobianEstimator"]
 

@@ -8,12 +8,13 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.linalg import blas
 
-from uvservo.errors import ConfigError, SingularJacobianError
+from uvservo.errors import ConfigError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
-from uvservo.estimation.health import HealthConfig, JacobianHealth, jacobian_validity
+from uvservo.estimation.health import HealthConfig, jacobian_validity
 from uvservo.estimation.least_squares import LstsqDiagnostics, _solve_lstsq
 from uvservo.estimation.memory import SampleMemory
-from uvservo.interfaces import JacobianEstimator
+
+from ._base import SizedJacobianEstimator
 
 __all__ = ["LeastSquaresJacobianEstimatorConfig", "LeastSquaresJacobianEstimator"]
 
@@ -63,7 +64,7 @@ class LeastSquaresJacobianEstimatorConfig(HealthConfig):
         return self
 
 
-class LeastSquaresJacobianEstimator(JacobianEstimator):
+class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
     """Fits ``J`` to the remembered samples within ``radius_rad`` of each new sample (eq. 6, L2).
 
     Every sample goes to a bounded :class:`~uvservo.estimation.memory.SampleMemory`
@@ -77,28 +78,18 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
     Config = LeastSquaresJacobianEstimatorConfig
 
     def __init__(self, config: LeastSquaresJacobianEstimatorConfig | None = None, **params):
-        super().__init__(config, **params)
-        self._health = JacobianHealth.from_config(self.config)
         # error-message prefixes of the per-step checks, built once
         self._where_update = f"{type(self).__name__}.update"
         self._where_jacobian = f"{type(self).__name__}.jacobian"
-        self._n: int | None = None
-        self._m: int | None = None
         self._memory: SampleMemory | None = None
-        self._clear()
+        super().__init__(config, **params)
 
     def _clear(self) -> None:
-        self._J: np.ndarray | None = None
         self._J_explore: np.ndarray | None = None
         self._q_at: np.ndarray | None = None
         self._stale_before: int | None = None
         self.last_diagnostics: LstsqDiagnostics | None = None
-        self._health.reset()
-
-    @property
-    def health(self) -> JacobianHealth:
-        """The estimate's health tracker (read it, do not drive it)."""
-        return self._health
+        super()._clear()
 
     @property
     def memory(self) -> SampleMemory | None:
@@ -113,14 +104,8 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
             raise ConfigError(
                 f"{name}.memory_size must be >= n_joints + 1 = {n + 1} for {n} joints, got {self.config.memory_size}"
             )
-        self._n, self._m = n, m
         self._memory = SampleMemory(n, m, self.config.memory_size, rebuild_every=self.config.rebuild_every)
-        self._clear()
-
-    def _sizes(self, where: str) -> tuple[int, int]:
-        if self._n is None:
-            raise RuntimeError(f"{type(self).__name__}.{where}: call reset(n_joints, n_features) first")
-        return self._n, self._m
+        super().reset(n, m)
 
     # ------------------------------------------------------------ fitting
 
@@ -190,10 +175,7 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
         n, _ = self._sizes("jacobian")
         q = as_vector(q, n, "q", self._where_jacobian)
         if self._J is None:
-            raise SingularJacobianError(
-                f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
-                "exploratory Jacobian (eq. 7-8) first"
-            )
+            raise self._no_estimate()
         # the control loop asks at the sample it just fed, usually the very same array
         if self._q_at is None or q is self._q_at or (q == self._q_at).all():
             return self._J.copy()
@@ -202,12 +184,6 @@ class LeastSquaresJacobianEstimator(JacobianEstimator):
         if J_here is None or jacobian_validity(J_here, min_rank=self._health.min_rank) is not None:
             return self._J.copy()
         return J_here
-
-    def needs_exploration(self, q: np.ndarray) -> bool:
-        """True before :meth:`initialize` and while the health tracker requests it."""
-        n, _ = self._sizes("needs_exploration")
-        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
-        return self._J is None or self._health.needs_exploration
 
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``.

@@ -11,7 +11,7 @@ from pydantic import Field
 from uvservo.estimation.health import HealthConfig
 from uvservo.estimation.rls import rls_update
 
-from ._recursive import RecursiveJacobianEstimator
+from ._base import RecursiveJacobianEstimator
 
 __all__ = ["RlsJacobianEstimatorConfig", "RlsJacobianEstimator"]
 

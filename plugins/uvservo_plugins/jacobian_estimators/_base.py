@@ -1,7 +1,9 @@
-"""Shared machinery of the recursive estimators (``broyden``, ``rls``, ``kalman``).
+"""Shared machinery of the built-in Jacobian estimators (not components).
 
-Not a component. Each of them starts from the exploratory Jacobian and then
-folds in one sample difference at a time; they differ only in the update.
+:class:`SizedJacobianEstimator` holds the run's sizes and the health
+tracker; :class:`RecursiveJacobianEstimator` adds what ``broyden``, ``rls``
+and ``kalman`` share: each starts from the exploratory Jacobian and folds in
+one sample difference at a time, differing only in the update.
 """
 
 from __future__ import annotations
@@ -15,16 +17,11 @@ from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_size
 from uvservo.estimation.health import JacobianHealth
 from uvservo.interfaces import JacobianEstimator
 
-__all__ = ["RecursiveJacobianEstimator"]
+__all__ = ["SizedJacobianEstimator", "RecursiveJacobianEstimator"]
 
 
-class RecursiveJacobianEstimator(JacobianEstimator):
-    """Sizes, health, the sample difference and the exploratory seed.
-
-    Subclasses implement :meth:`_step` (one update from ``dq``, ``ds``) and
-    may extend :meth:`_clear` and :meth:`_seed` for their own state. The
-    config must have ``min_joint_step_rad`` and the health fields.
-    """
+class SizedJacobianEstimator(JacobianEstimator):
+    """Sizes set by :meth:`reset`, the health tracker, and the no-estimate error."""
 
     def __init__(self, config=None, **params):
         super().__init__(config, **params)
@@ -35,8 +32,6 @@ class RecursiveJacobianEstimator(JacobianEstimator):
 
     def _clear(self) -> None:
         self._J: np.ndarray | None = None
-        self._q_prev: np.ndarray | None = None
-        self._s_prev: np.ndarray | None = None
         self._health.reset()
 
     @property
@@ -53,6 +48,32 @@ class RecursiveJacobianEstimator(JacobianEstimator):
         if self._n is None:
             raise RuntimeError(f"{type(self).__name__}.{where}: call reset(n_joints, n_features) first")
         return self._n, self._m
+
+    def _no_estimate(self) -> SingularJacobianError:
+        return SingularJacobianError(
+            f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
+            "exploratory Jacobian (eq. 7-8) first"
+        )
+
+    def needs_exploration(self, q: np.ndarray) -> bool:
+        """True before :meth:`initialize` and while the health tracker requests it."""
+        n, _ = self._sizes("needs_exploration")
+        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
+        return self._J is None or self._health.needs_exploration
+
+
+class RecursiveJacobianEstimator(SizedJacobianEstimator):
+    """One update per sample difference from the exploratory seed.
+
+    Subclasses implement :meth:`_step` (one update from ``dq``, ``ds``) and
+    may extend :meth:`_clear` and :meth:`_seed` for their own state. The
+    config must have ``min_joint_step_rad`` and the health fields.
+    """
+
+    def _clear(self) -> None:
+        self._q_prev: np.ndarray | None = None
+        self._s_prev: np.ndarray | None = None
+        super()._clear()
 
     def update(self, q: np.ndarray, s: np.ndarray) -> None:
         """Feed a sample: joints ``q (n,)`` rad, features ``s (M,)``."""
@@ -80,17 +101,8 @@ class RecursiveJacobianEstimator(JacobianEstimator):
         n, _ = self._sizes("jacobian")
         as_vector(q, n, "q", f"{type(self).__name__}.jacobian")
         if self._J is None:
-            raise SingularJacobianError(
-                f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
-                "exploratory Jacobian (eq. 7-8) first"
-            )
+            raise self._no_estimate()
         return self._J.copy()
-
-    def needs_exploration(self, q: np.ndarray) -> bool:
-        """True before :meth:`initialize` and while the health tracker requests it."""
-        n, _ = self._sizes("needs_exploration")
-        as_vector(q, n, "q", f"{type(self).__name__}.needs_exploration")
-        return self._J is None or self._health.needs_exploration
 
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``."""
