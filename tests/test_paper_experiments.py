@@ -92,3 +92,14 @@ def test_f_converges_on_rendered_images():
     assert rec.final_position_error_m < 1e-3
     assert rec.final_rotation_error_deg < 0.1
     assert not rec.points_left_image
+
+
+def test_pure_rotation_goal_is_rejected_with_the_reason():
+    """Coincident initial and desired centres: the three-view features are undetermined."""
+    rec = run_config("reference", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]")
+    assert rec.status == "degenerate_geometry"
+    assert "pure rotation" in rec.reason and rec.iterations == 0
+    # image points do not need the frame
+    rec = run_config("reference", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]",
+                     "feature.name='image-points'", "run.path='none'")
+    assert rec.status == "converged", rec.reason

@@ -104,6 +104,35 @@ def _dlt_template(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return A, np.repeat(X, 2, axis=0)
 
 
+def _check_not_homographic(x_i: np.ndarray, x_d: np.ndarray, tol_px: float = 1e-3) -> None:
+    """Raise when one homography maps the initial view onto the desired one.
+
+    That happens when the two camera centres coincide (a goal that is a pure
+    rotation) or the target is planar; the trifocal tensor of (initial,
+    current, desired) then carries no epipolar geometry and the frame is
+    undetermined.
+    """
+    Ni = hartley_normalization(x_i)[1]
+    Nd = hartley_normalization(x_d)[1]
+    a = np.column_stack([x_i, np.ones(len(x_i))]) @ Ni.T
+    b = np.column_stack([x_d, np.ones(len(x_d))]) @ Nd.T
+    rows = []
+    for (u, v, w), (x, y, z) in zip(a, b):
+        rows.append([0, 0, 0, -z * u, -z * v, -z * w, y * u, y * v, y * w])
+        rows.append([z * u, z * v, z * w, 0, 0, 0, -x * u, -x * v, -x * w])
+    H = np.linalg.solve(Nd, np.linalg.svd(np.array(rows))[2][-1].reshape(3, 3)) @ Ni
+    h = np.column_stack([x_i, np.ones(len(x_i))]) @ H.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        residual = np.linalg.norm(h[:, :2] / h[:, 2:3] - x_d, axis=1)
+    if np.all(residual < tol_px):
+        raise DegenerateGeometryError(
+            "the initial and desired views are related by one homography (largest residual "
+            f"{residual.max():.2e} px): the camera centres coincide (the goal is a pure rotation) or the "
+            "target is planar; the tensor of (initial, current, desired) is then undetermined. Use "
+            "features that need no projective frame, such as 'image-points'."
+        )
+
+
 def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> ProjectiveFrame:
     """Fix a projective frame from the initial, desired and auxiliary views.
 
@@ -140,6 +169,7 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
             "a projective frame from six points needs a third view, and no auxiliary teaching view was "
             "given (set run.teach_baseline_rad > 0)"
         )
+    _check_not_homographic(x_i, x_d)
     views = [x_i, x_d] + aux
     best = None
     reasons = []
@@ -159,7 +189,10 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
             if best is None or score < best[0]:
                 best = (score, X)
     if best is None:
-        raise DegenerateGeometryError("no auxiliary view fixes a projective frame: " + "; ".join(reasons))
+        causes = sorted({r.split(": ", 1)[1] for r in reasons})
+        raise DegenerateGeometryError(
+            f"none of the {len(aux)} auxiliary views fixes a projective frame: " + "; ".join(causes)
+        )
     X = best[1]
     for _ in range(iterations):
         X = triangulate_points([resect_camera(X, v) for v in views], views)
