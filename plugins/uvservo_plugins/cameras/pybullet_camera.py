@@ -1,0 +1,94 @@
+"""A camera that renders the PyBullet world with PyBullet's TinyRenderer.
+
+The target points become small spheres of flat grey (the level encodes the
+id, as with the ``rendered`` camera), placed in the process's shared
+PyBullet world; the image is rendered from the given camera pose with the
+pinhole intrinsics turned into an OpenGL projection, without lighting
+effects, so ``blobs`` can find and identify the markers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from uvservo.interfaces import Observation, Scene
+
+from .._pybullet_world import world
+from ._model import PinholeModelCamera, PinholeModelConfig
+from .rendered import marker_level
+
+__all__ = ["PybulletCamera", "PybulletCameraConfig", "opengl_projection", "opengl_view"]
+
+_FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # our camera frame (x right, y down, z ahead) -> OpenGL's
+
+
+def opengl_view(T_world_cam: np.ndarray) -> list[float]:
+    """Column-major OpenGL view matrix of the camera at ``T_world_cam (4, 4)``."""
+    return np.linalg.inv(T_world_cam @ _FLIP).flatten(order="F").tolist()
+
+
+def opengl_projection(K: np.ndarray, width: int, height: int, near: float, far: float) -> list[float]:
+    """Column-major OpenGL projection of pinhole ``K (3, 3)`` for a ``width x height`` image, rows from the top."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    P = np.array(
+        [
+            [2 * fx / width, 0.0, 1.0 - 2 * cx / width, 0.0],
+            [0.0, 2 * fy / height, 2 * cy / height - 1.0, 0.0],
+            [0.0, 0.0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+            [0.0, 0.0, -1.0, 0.0],
+        ]
+    )
+    return P.flatten(order="F").tolist()
+
+
+class PybulletCameraConfig(PinholeModelConfig):
+    marker_radius_m: float = Field(0.01, gt=0, description="radius of the marker spheres")
+    first_level: int = Field(250, ge=41, le=254, description="grey level of the marker of id 0 (the brightest)")
+    level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
+    far_m: float = Field(10.0, gt=0, description="far clipping distance")
+
+
+class PybulletCamera(PinholeModelCamera):
+    """Renders the shared PyBullet world; the observation carries a grey image."""
+
+    Config = PybulletCameraConfig
+
+    def __init__(self, config=None, **params):
+        super().__init__(config, **params)
+        c = self.config
+        self._world = world()
+        # TinyRenderer's pixel centres sit half a pixel off OpenGL's (measured: markers land
+        # at +0.5 px in u and -0.5 px in v); shift the principal point to put them back
+        K = self.K.copy()
+        K[0, 2] -= 0.5
+        K[1, 2] += 0.5
+        self._projection = opengl_projection(K, c.image_width_px, c.image_height_px, c.min_depth_m, c.far_m)
+
+    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+        c = self.config
+        levels = [marker_level(int(i), c.first_level, c.level_step) for i in scene.ids]
+        if min(levels, default=255) < 40 or (len(scene.ids) and scene.ids.min() < 0):
+            raise ValueError(
+                f"the PyBullet camera encodes ids as grey levels: ids must be 0..{(c.first_level - 40) // c.level_step}"
+            )
+        w = self._world
+        w.place_markers(scene.points_world, levels, c.marker_radius_m)
+        _, _, rgba, _, _ = w.p.getCameraImage(
+            c.image_width_px,
+            c.image_height_px,
+            viewMatrix=opengl_view(T_world_cam),
+            projectionMatrix=self._projection,
+            shadow=0,
+            lightAmbientCoeff=1.0,
+            lightDiffuseCoeff=0.0,
+            lightSpecularCoeff=0.0,
+            renderer=w.p.ER_TINY_RENDERER,
+            flags=w.p.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=w.client,
+        )
+        image = np.asarray(rgba, dtype=np.uint8).reshape(c.image_height_px, c.image_width_px, 4)[:, :, 0].copy()
+        # TinyRenderer clears to white; markers are at most first_level < 255, and flat (no
+        # anti-aliasing), so the background is exactly 255 where no marker is drawn
+        image[image == 255] = 0
+        return Observation(image_size=self.image_size, image=image, ids=scene.ids)
