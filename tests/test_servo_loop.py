@@ -178,3 +178,38 @@ def test_reference_jacobian_error_is_recorded_per_step():
     # the first estimate is the exploratory Jacobian itself
     assert nu[0] < 1e-6 * np.linalg.norm(rec.s[0])
     assert rec.summary()["final_jacobian_error_nu"] == pytest.approx(nu[-1])
+
+
+class CorruptedOnce(uvservo.load("jacobian_estimators", "broyden")):
+    """Broyden whose estimate is flipped once, right after the first exploration."""
+
+    def __init__(self):
+        super().__init__(health_max_relative_error=None)
+        self.corrupted = False
+
+    def update(self, q, s):
+        super().update(q, s)
+        if self._J is not None and not self.corrupted:
+            self._J = -self._J
+            self.corrupted = True
+
+    def reset(self, n_joints, n_features):
+        super().reset(n_joints, n_features)
+        self.corrupted = False
+
+
+@pytest.mark.parametrize("explore", [False, True])
+def test_explore_on_error_growth_recovers_a_bad_estimate(explore):
+    run = RunConfig(progress=False, max_iterations=400, explore_on_error_growth=explore)
+    # small steps: the wrong one does not lose the points, it only makes the error grow
+    control = {"gain": 0.2, "beta": 0.0, "max_joint_speed_rad_s": 0.01}
+    rec = make_pipeline(estimator=CorruptedOnce(), run=run, control_params=control).run(B)
+    assert rec.status == "converged", rec.reason
+    errors = [np.linalg.norm(e) for e in rec.error]
+    grown = [k for k in range(1, len(errors)) if errors[k] > errors[k - 1]]
+    assert grown, "the flipped estimate should make the error grow"
+    if explore:
+        # re-measured at the first step where the error grew
+        assert grown[0] in rec.explorations
+    else:
+        assert rec.explorations == [0]
