@@ -243,6 +243,10 @@ class Pipeline:
             robot.stop()
             record.status, record.reason = fault.status, f"teaching: {fault}"
             return record
+        except KeyboardInterrupt:
+            robot.stop()
+            record.status, record.reason = "interrupted", "interrupted by the user while teaching"
+            return record
         record.q_desired = teaching.q_desired
         record.T_world_cam_desired = teaching.T_world_cam_desired
         record.points_initial = teaching.points_initial
@@ -261,9 +265,9 @@ class Pipeline:
         within = 0
         e0 = None
         previous = np.inf
-        goal = _PathGoal(feature, p_i, p_d, s_d, rc) if rc.path != "none" else None
-        s_target = s_d if goal is None else goal.target
         try:
+            goal = _PathGoal(feature, p_i, p_d, s_d, rc) if rc.path != "none" else None
+            s_target = s_d if goal is None else goal.target
             for k in range(rc.max_iterations + 1):
                 t0 = time.perf_counter()
                 q = robot.q
