@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from uvservo.config import COMPONENT_TABLES, PipelineConfig, RunConfig, ScenarioConfig
 from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError, ServoFault, SingularJacobianError
 from uvservo.interfaces import (
+    INTERFACES,
     Camera,
     ControlLaw,
     FeatureExtractor,
@@ -33,26 +35,24 @@ from uvservo.record import RunRecord
 
 __all__ = ["Pipeline", "Teaching"]
 
-_ROLES: dict[str, type] = {
-    "robot": Robot,
-    "camera": Camera,
-    "extractor": FeatureExtractor,
-    "feature": ProjectiveFeature,
-    "estimator": JacobianEstimator,
-    "control": ControlLaw,
-}
+#: pipeline role (config table) -> interface
+_ROLES: dict[str, type] = {table: INTERFACES[kind] for table, kind in COMPONENT_TABLES.items()}
 
 
+@dataclass(frozen=True)
 class Teaching:
-    """What the harness learned before the loop: desired view and goal."""
+    """What the harness learned before the loop: the goal and how to see it.
 
-    def __init__(self, q_desired, T_world_cam_desired, points_initial, points_desired, s_desired, J_desired):
-        self.q_desired = q_desired
-        self.T_world_cam_desired = T_world_cam_desired
-        self.points_initial = points_initial
-        self.points_desired = points_desired
-        self.s_desired = s_desired
-        self.J_desired = J_desired
+    Poses are ground truth for evaluation; the loop's components get the
+    image points, ``s_desired (M,)`` and ``J_desired (M, n)``.
+    """
+
+    q_desired: np.ndarray
+    T_world_cam_desired: np.ndarray
+    points_initial: np.ndarray
+    points_desired: np.ndarray
+    s_desired: np.ndarray
+    J_desired: np.ndarray
 
 
 class Pipeline:
