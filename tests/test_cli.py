@@ -3,12 +3,9 @@
 import json
 from pathlib import Path
 
-
-
 from uvservo.cli import main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "configs"
-
 
 def _config(tmp_path, text_patch=None, robot="free-camera"):
     text = (EXAMPLES / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', f'name = "{robot}"')
@@ -18,14 +15,12 @@ def _config(tmp_path, text_patch=None, robot="free-camera"):
     path.write_text(text)
     return path
 
-
 def test_list_shows_all_six_kinds(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     for kind in ("robots", "cameras", "feature_extractors", "projective_features", "jacobian_estimators", "control_laws"):
         assert f"{kind}:" in out
     assert "puma560" in out and "[uvservo]" in out
-
 
 def test_run_converges_exit_0_and_writes_outputs(tmp_path, capsys):
     out_dir = tmp_path / "out"
@@ -38,24 +33,20 @@ def test_run_converges_exit_0_and_writes_outputs(tmp_path, capsys):
     assert summary["final_position_error_m"] < 1e-3
     assert (out_dir / "record.npz").exists()
 
-
 def test_not_converged_exits_1_with_status(tmp_path, capsys):
     code = main(["run", str(_config(tmp_path)), "--set", "run.max_iterations=2"])
     assert code == 1
     assert "max_iterations" in capsys.readouterr().out
 
-
 def test_misspelt_key_exits_2_and_names_it(tmp_path, capsys):
     path = _config(tmp_path, lambda t: t.replace("gain = 0.2", "gian = 0.2"))
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "gian" in err and "did you mean 'gain'" in err and "[control]" in err
-
+    assert "control.gian" in err and "did you mean 'gain'" in err and "control law 'proportional'" in err
 
 def test_misspelt_run_key_via_set_exits_2(tmp_path, capsys):
     assert main(["run", str(_config(tmp_path)), "--set", "run.max_iteraions=3"]) == 2
     assert "run.max_iteraions" in capsys.readouterr().err
-
 
 def test_unknown_component_exits_2_with_suggestion(tmp_path, capsys):
     path = _config(tmp_path, lambda t: t.replace('name = "broyden"', 'name = "brodyen"'))
@@ -63,12 +54,10 @@ def test_unknown_component_exits_2_with_suggestion(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Unknown jacobian estimator 'brodyen'" in err and "Did you mean 'broyden'?" in err
 
-
 def test_usage_errors_exit_2(tmp_path, capsys):
     assert main([]) == 2
     assert main(["run", str(tmp_path / "missing.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err
-
 
 def test_console_script_is_declared():
     import importlib.metadata as md

@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from uvservo.config import COMPONENT_TABLES, PipelineConfig, RunConfig, ScenarioConfig
+from uvservo.config import COMPONENT_TABLES, PipelineConfig, RunConfig, ScenarioConfig, validate_params
 from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError, ServoFault, SingularJacobianError
 from uvservo.interfaces import (
     INTERFACES,
@@ -99,10 +99,12 @@ class Pipeline:
         parts = {}
         for table, kind in COMPONENT_TABLES.items():
             spec = getattr(config, table)
+            component = reg.load(kind, spec.name)
             try:
-                parts[table] = reg.make(kind, spec.name, **spec.params)
+                component_config = validate_params(component.Config, spec.params, table)
             except ConfigError as err:
-                raise ConfigError(f"[{table}] {err}") from None
+                raise ConfigError(f"Invalid parameters of {kind[:-1].replace('_', ' ')} '{spec.name}':\n{err}") from None
+            parts[table] = component(component_config)
         names = {table: getattr(config, table).name for table in COMPONENT_TABLES}
         return cls(**parts, run=config.run, names=names)
 
