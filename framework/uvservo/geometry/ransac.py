@@ -101,7 +101,8 @@ def trifocal_ransac(
     T : (3, 3, 3) ndarray
         Unit-norm, geometrically valid tensor in pixel coordinates.
     inliers : (N,) ndarray of bool
-        The consensus set of the best sample (the set the refinement used).
+        The consensus set: of the best sample, then (with ``refine``) of the
+        refined tensor, re-classified against it until it stops growing.
 
     Raises
     ------
@@ -152,9 +153,17 @@ def trifocal_ransac(
             f"support) within {threshold_px} px after {it} samples (best: {best_count})."
         )
     T = best_T[0]
+    mask = best_mask.copy()
     if refine and best_count > 6:
-        T = trifocal_refine(T, *pts[:, best_mask])
-    return T, best_mask.copy()
+        # refine, then re-classify every point against the refined tensor: a
+        # minimal-sample consensus misses good points that a refined model keeps
+        for _ in range(3):
+            T = trifocal_refine(T, *pts[:, mask])
+            grown = trifocal_point_errors(T, *pts) < threshold_px
+            if grown.sum() <= mask.sum() or grown.sum() < 7:
+                break
+            mask = grown
+    return T, mask
 
 
 def _local_optimization(pts, h, mask, threshold_px, rounds: int = 3):
