@@ -1,6 +1,6 @@
 """Timing of the geometry estimators: median time per estimate.
 
-Run:  /work/venv/bin/python benchmarks/bench_geometry.py [--repeats N]
+Run:  python benchmarks/bench_geometry.py [--repeats N]
 
 Plain ``time.perf_counter`` loops; every case runs on fixed, seeded data
 (scene of docs/geometry.md: experiment D, s = 0.5).

@@ -1,6 +1,6 @@
 """Estimator behaviour as the current view approaches the desired one.
 
-Run:  /work/venv/bin/python benchmarks/near_convergence.py
+Run:  python benchmarks/near_convergence.py
 
 For each experiment (B-F) and distance d = 1 - s along the path, the error of
 each estimate of T(i, c, d) (unit tensors, Frobenius distance up to sign) on

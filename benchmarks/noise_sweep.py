@@ -1,6 +1,6 @@
 """Transfer error of each trifocal estimator under Gaussian pixel noise.
 
-Run:  /work/venv/bin/python benchmarks/noise_sweep.py [--trials N]
+Run:  python benchmarks/noise_sweep.py [--trials N]
 
 Scene (seeded): cameras of experiment D at s = 0.5 (initial, current,
 desired); the paper's six points for the six-point solver, and 20 random
