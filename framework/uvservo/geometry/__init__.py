@@ -13,6 +13,7 @@ Conventions (fixed; the servo loop depends on them):
 Bad input raises :class:`uvservo.errors.DegenerateGeometryError` naming the reason.
 """
 
+from .frame import ProjectiveFrame, projective_frame, reprojection_errors
 from .fundamental import (
     fundamental_eight_point,
     fundamental_epipoles,
@@ -45,6 +46,9 @@ from .trifocal import (
 )
 
 __all__ = [
+    "ProjectiveFrame",
+    "projective_frame",
+    "reprojection_errors",
     # normalization
     "normalize_tensor",
     "normalize_fundamental",
