@@ -258,7 +258,7 @@ def trifocal_refine(T, x1, x2, x3, max_iterations: int = 50) -> np.ndarray:
     if not np.isfinite(r0).all():
         raise DegenerateGeometryError("refinement start is degenerate: a point projects to infinity.")
     sol = least_squares(residual, p0, jac_sparsity=S, method="trf", x_scale="jac",
-                        max_nfev=max_iterations * 30, xtol=1e-12, ftol=1e-12)
+                        max_nfev=max_iterations, xtol=1e-12, ftol=1e-12)
     p = sol.x
     P1 = np.hstack([np.eye(3), np.zeros((3, 1))])
     Tr = trifocal_raw(P1, p[:12].reshape(3, 4), p[12:24].reshape(3, 4))
