@@ -66,7 +66,6 @@ class FrameFeature(ProjectiveFeature):
         self.P_initial = self._N_initial @ frame.initial
         self.P_desired = self._N_current @ frame.desired
         self.fix_frame()
-        self.selected = None
         full_desired = self.values(self.P_desired)
         full_views = [self.values(self.camera(np.asarray(v, float))) for v in (initial, *auxiliary)]
         self.selected = self.select_elements([full_views[0], full_desired, *full_views[1:]])
