@@ -1,6 +1,6 @@
 """Experiment F with pixel noise over many seeds: how often and how well it converges.
 
-    python benchmarks/noise_servo.py [--seeds 20] [--noise-px 0.5] [--estimators least-squares robust]
+    python benchmarks/noise_servo.py [--seeds 20] [--noise-px 0.5] [--estimators least-squares robust] [--set KEY=VALUE]
 
 Runs examples/configs/trifocal_f_noise.toml with each estimator and seed and
 prints, per estimator: converged fraction, median and worst final position
@@ -28,6 +28,7 @@ def main(argv=None) -> None:
     parser.add_argument("--noise-px", type=float, default=0.5)
     parser.add_argument("--estimators", nargs="+", default=["least-squares", "robust"])
     parser.add_argument("--config", default=str(ROOT / "examples/configs/trifocal_f_noise.toml"))
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override, as in uvservo run")
     args = parser.parse_args(argv)
 
     print(f"{args.config}, noise {args.noise_px} px, seeds 0..{args.seeds - 1}\n")
@@ -38,7 +39,7 @@ def main(argv=None) -> None:
         for seed in range(args.seeds):
             config = uvservo.load_config(
                 args.config,
-                ["run.progress=false", f"run.seed={seed}", f"estimator.name='{name}'", f"camera.noise_std_px={args.noise_px}"],
+                ["run.progress=false", f"run.seed={seed}", f"estimator.name='{name}'", f"camera.noise_std_px={args.noise_px}", *args.set],
             )
             rec = Pipeline.from_config(config).run(config.scenario)
             rows.append(rec)
