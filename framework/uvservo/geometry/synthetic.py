@@ -26,6 +26,9 @@ rotation is slerped and translation interpolated linearly in ``s``.
 from __future__ import annotations
 
 import numpy as np
+
+from uvservo.math.projection import intrinsic_matrix
+from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
 from scipy.spatial.transform import Rotation, Slerp
 
 from uvservo.errors import DegenerateGeometryError
@@ -41,19 +44,11 @@ __all__ = [
 ]
 
 #: Pinhole intrinsics: f = 800 px, principal point (500, 500), 1000 x 1000 image.
-PAPER_K = np.array([[800.0, 0.0, 500.0], [0.0, 800.0, 500.0], [0.0, 0.0, 1.0]])
+PAPER_K = intrinsic_matrix(800.0, 500.0, 500.0)
 
-#: Six non-coplanar scene points (6, 3), metres, in the initial camera frame.
-PAPER_POINTS = np.array(
-    [
-        [-0.15, -0.10, 1.00],
-        [0.12, -0.14, 0.95],
-        [0.16, 0.10, 1.10],
-        [-0.10, 0.15, 1.05],
-        [0.02, -0.02, 0.85],
-        [0.05, 0.08, 1.20],
-    ]
-)
+#: Six non-coplanar scene points (6, 3), metres, in the initial camera frame:
+#: the servo scenarios' default target.
+PAPER_POINTS = DEFAULT_TARGET_POINTS_M
 
 #: Desired pose per experiment: (Euler 'xyz' deg, translation m, pivot about centroid).
 EXPERIMENTS = {
