@@ -64,3 +64,13 @@ def test_console_script_is_declared():
 
     scripts = {ep.name: ep.value for ep in md.entry_points(group="console_scripts")}
     assert scripts.get("uvservo") == "uvservo.cli:main"
+
+
+def test_describe_lists_parameters_with_defaults(capsys):
+    assert main(["describe", "jacobian_estimators", "least-squares"]) == 0
+    out = capsys.readouterr().out
+    assert "radius_rad" in out and "default 0.1" in out and "neighbourhood radius" in out
+    assert main(["describe", "run"]) == 0
+    assert "tolerance_px" in capsys.readouterr().out
+    assert main(["describe", "jacobian_estimators", "brodyen"]) == 2
+    assert "Did you mean 'broyden'?" in capsys.readouterr().err

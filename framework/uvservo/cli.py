@@ -30,6 +30,38 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _describe_model(model) -> None:
+    for name, field in model.model_fields.items():
+        kind = getattr(field.annotation, "__name__", None) or str(field.annotation).replace("typing.", "")
+        default = "required" if field.is_required() else repr(field.default)
+        print(f"  {name:<28} {kind:<24} default {default}")
+        if field.description:
+            print(f"      {field.description}")
+
+
+def _cmd_describe(args) -> int:
+    from uvservo.config import RunConfig, ScenarioConfig
+    from uvservo.registry import default_registry
+
+    if args.name is None:
+        tables = {"run": RunConfig, "scenario": ScenarioConfig}
+        if args.kind not in tables:
+            raise ConfigError(
+                f"describe takes a kind and a name (e.g. 'describe jacobian_estimators least-squares') "
+                f"or one of {', '.join(tables)}; got '{args.kind}'"
+            )
+        print(f"[{args.kind}]")
+        _describe_model(tables[args.kind])
+        return 0
+    cls = default_registry().load(args.kind, args.name)
+    print(f"{args.name}: {cls.__module__}.{cls.__qualname__}")
+    doc = (cls.__doc__ or "").strip().splitlines()
+    if doc:
+        print(f"  {doc[0]}")
+    _describe_model(cls.Config)
+    return 0
+
+
 def _fmt(value, unit="", spec=".4g"):
     return "n/a" if value is None else f"{value:{spec}}{unit}"
 
@@ -65,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p_list = sub.add_parser("list", help="list registered components by kind")
     p_list.set_defaults(func=_cmd_list)
+    p_describe = sub.add_parser("describe", help="a component's parameters, or the [run] / [scenario] keys")
+    p_describe.add_argument("kind", help="component kind (e.g. jacobian_estimators), or run, or scenario")
+    p_describe.add_argument("name", nargs="?", help="component name (e.g. least-squares)")
+    p_describe.set_defaults(func=_cmd_describe)
     p_run = sub.add_parser("run", help="run a pipeline config")
     p_run.add_argument("config", help="pipeline TOML file")
     p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key, e.g. control.gain=0.3")
