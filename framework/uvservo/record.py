@@ -118,6 +118,9 @@ class RunRecord:
         }
         if self.nu:
             out["final_jacobian_error_nu"] = float(self.nu[-1])
+        from uvservo import __version__
+
+        out["uvservo_version"] = __version__
         out["config"] = self.config
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
