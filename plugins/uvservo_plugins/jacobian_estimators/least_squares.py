@@ -12,6 +12,7 @@ from uvservo.errors import ConfigError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
 from uvservo.estimation.health import HealthConfig, jacobian_validity
 from uvservo.estimation.least_squares import LstsqDiagnostics, _solve_lstsq
+from uvservo.estimation.broyden import broyden_update
 from uvservo.estimation.memory import SampleMemory
 
 from ._base import SizedJacobianEstimator
@@ -50,6 +51,11 @@ class LeastSquaresJacobianEstimatorConfig(HealthConfig):
         True,
         description="when re-initialised after a health request, drop the samples taken before the request "
         "(they describe the map that stopped predicting)",
+    )
+    secant_fallback: bool = Field(
+        True,
+        description="when a step leaves fewer than min_neighbours samples within radius_rad, update J by the "
+        "rank-one secant of that step (Broyden) instead of keeping the previous estimate",
     )
     min_joint_step_rad: float = Field(
         1e-9, ge=0, description="neighbours closer than this to the query, radians, carry no information"
@@ -151,11 +157,14 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         q = as_vector(q, n, "q", where)
         s = as_vector(s, m, "s", where)
         memory = self._memory
+        secant = None
         if self._J is not None and len(memory):
             slot = (memory.next_seq - 1) % memory.capacity
             dq = q - memory._q[slot]
             if float(blas.dnrm2(dq)) > self.config.min_joint_step_rad:
-                self._health.observe(self._J, dq, s - memory._s[slot])
+                ds = s - memory._s[slot]
+                self._health.observe(self._J, dq, ds)
+                secant = (dq, ds)
         memory._add(q, s)
         if self._J is None:
             return
@@ -164,6 +173,11 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         if J_new is not None:
             self.last_diagnostics = diag
             self._health.observe_condition(diag.condition)
+        elif secant is not None and self.config.secant_fallback:
+            # a step longer than the radius leaves no neighbours: fold in the
+            # one difference there is, as Broyden does, rather than keep a stale J
+            J_new = broyden_update(self._J, *secant, 1.0, min_step=self.config.min_joint_step_rad)
+        if J_new is not None:
             accepted = self._health.accept(J_new)
             if accepted is not None:
                 self._J = accepted
