@@ -9,7 +9,6 @@ Plain ``time.perf_counter`` loops; every case runs on fixed, seeded data
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
@@ -24,18 +23,8 @@ from uvservo.geometry import (
     trifocal_ransac,
     trifocal_six_point,
 )
+from uvservo.experiments import median_time_us
 from uvservo.geometry.synthetic import PAPER_POINTS, path_cameras, project
-
-
-def median_us(fn, repeats: int, warmup: int = 20) -> float:
-    for _ in range(warmup):
-        fn()
-    ts = np.empty(repeats)
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts[r] = time.perf_counter() - t0
-    return float(np.median(ts) * 1e6)
 
 
 def main(repeats: int = 2000) -> None:
@@ -71,7 +60,7 @@ def main(repeats: int = 2000) -> None:
     ]
     print(f"{'estimate':40s} {'median':>12s} {'repeats':>8s}")
     for name, fn, n in cases:
-        t = median_us(fn, n)
+        t = median_time_us(fn, n)
         unit = f"{t:9.1f} us" if t < 1e4 else f"{t / 1e3:9.2f} ms"
         print(f"{name:40s} {unit:>12s} {n:8d}")
 

@@ -10,24 +10,15 @@ proportional law; experiment F. Run:
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
 
 import uvservo
 from uvservo import Pipeline, Scene
+from uvservo.experiments import median_time_us
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _median_us(fn, repeats: int) -> float:
-    times = np.empty(repeats)
-    for k in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times[k] = time.perf_counter() - t0
-    return float(np.median(times) * 1e6)
 
 
 def main(argv=None) -> None:
@@ -78,7 +69,7 @@ def main(argv=None) -> None:
     total = 0.0
     print(f"{'part':<28}{'median us':>10}")
     for name, fn in parts.items():
-        us = _median_us(fn, args.repeats)
+        us = median_time_us(fn, args.repeats)
         total += us
         print(f"{name:<28}{us:>10.1f}")
     print(f"{'sum of parts':<28}{total:>10.1f}")

@@ -19,19 +19,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from uvservo.experiments import Outcome, failures, format_number, markdown_table, run_config
+from uvservo.experiments import PAPER_EXPERIMENTS, Outcome, failures, format_number, markdown_table, run_config
 
 __all__ = ["EXPERIMENTS", "ESTIMATOR_NOTES", "run_one", "run_table", "doc_page", "main"]
 
 CONFIGS = Path(__file__).resolve().parents[1] / "examples" / "configs"
 COMMAND = "python benchmarks/estimator_table.py --out docs/estimators.md"
 
-#: (label, config stem, overrides)
+#: (label, config stem, overrides): the paper's experiments, F also with beta 0 and 1
 EXPERIMENTS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
-    ("B", "trifocal_b", ()),
-    ("C", "trifocal_c", ()),
-    ("D", "trifocal_d", ()),
-    ("E", "trifocal_e", ()),
+    *PAPER_EXPERIMENTS[:4],
     ("F (beta=0.05)", "trifocal_f", ()),
     ("F (beta=0)", "trifocal_f", ("control.beta=0",)),
     ("F (beta=1)", "trifocal_f", ("control.beta=1",)),

@@ -52,7 +52,7 @@ def estimates(exp, d, sigma, rng):
     try:
         out["six-point"] = dist(select_trifocal_solution(
             trifocal_six_point(x["i"][:6], x["c"][:6], x["d"][:6]), reference=T_true), T_true)
-    except DegenerateGeometryError as e:
+    except DegenerateGeometryError:
         out["six-point"] = "raises"
     try:
         out["linear-8"] = dist(trifocal_linear(x["i"], x["c"], x["d"]), T_true)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uvservo.experiments import Outcome, failures, markdown_table, run_config
+from uvservo.experiments import PAPER_EXPERIMENTS, Outcome, failures, markdown_table, run_config
 
 __all__ = [
     "EXPERIMENTS",
@@ -44,13 +44,7 @@ CONFIGS = Path(__file__).resolve().parent / "configs"
 COMMAND = "python examples/compare_features.py --out docs/features.md"
 
 #: (label, config stem, overrides)
-EXPERIMENTS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
-    ("B", "trifocal_b", ()),
-    ("C", "trifocal_c", ()),
-    ("D", "trifocal_d", ()),
-    ("E", "trifocal_e", ()),
-    ("F", "trifocal_f", ()),
-)
+EXPERIMENTS = PAPER_EXPERIMENTS
 
 FEATURES = ("trifocal", "epipolar", "homography", "image-points")
 

@@ -10,14 +10,38 @@ Used by the comparison scripts under ``benchmarks/`` and ``examples/``::
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
+import numpy as np
+
 from uvservo.config import load_config
 from uvservo.record import RunRecord
 
-__all__ = ["Outcome", "run_config", "markdown_table", "failures", "format_number"]
+__all__ = ["PAPER_EXPERIMENTS", "median_time_us", "Outcome", "run_config", "markdown_table", "failures", "format_number"]
+
+#: the paper's experiments as (label, config stem under examples/configs, overrides)
+PAPER_EXPERIMENTS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("B", "trifocal_b", ()),
+    ("C", "trifocal_c", ()),
+    ("D", "trifocal_d", ()),
+    ("E", "trifocal_e", ()),
+    ("F", "trifocal_f", ()),
+)
+
+
+def median_time_us(fn, repeats: int, warmup: int = 20) -> float:
+    """Median wall time of ``fn()`` in microseconds, over ``repeats`` calls after ``warmup``."""
+    for _ in range(warmup):
+        fn()
+    times = np.empty(repeats)
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times[k] = time.perf_counter() - t0
+    return float(np.median(times) * 1e6)
 
 
 def run_config(path: str | Path, overrides: Sequence[str] = ()) -> RunRecord:

@@ -16,7 +16,7 @@ from uvservo.interfaces import Observation, Scene
 
 from .._pybullet_world import world
 from ._model import PinholeModelCamera, PinholeModelConfig
-from .rendered import marker_level
+from .rendered import marker_levels
 
 __all__ = ["PybulletCamera", "PybulletCameraConfig", "opengl_projection", "opengl_view"]
 
@@ -67,11 +67,7 @@ class PybulletCamera(PinholeModelCamera):
 
     def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
-        levels = [marker_level(int(i), c.first_level, c.level_step) for i in scene.ids]
-        if min(levels, default=255) < 40 or (len(scene.ids) and scene.ids.min() < 0):
-            raise ValueError(
-                f"the PyBullet camera encodes ids as grey levels: ids must be 0..{(c.first_level - 40) // c.level_step}"
-            )
+        levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
         w = self._world
         w.place_markers(scene.points_world, levels, c.marker_radius_m)
         _, _, rgba, _, _ = w.p.getCameraImage(

@@ -18,7 +18,7 @@ from uvservo.math.projection import project_points
 
 from ._model import PinholeModelCamera, PinholeModelConfig
 
-__all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level"]
+__all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level", "marker_levels"]
 
 _SHIFT = 4  # sub-pixel bits of cv2's drawing: 1/16 px
 _MIN_LEVEL = 40  # darker markers drown in the detector's threshold and anti-aliasing
@@ -27,6 +27,17 @@ _MIN_LEVEL = 40  # darker markers drown in the detector's threshold and anti-ali
 def marker_level(point_id: int, first_level: int, level_step: int) -> int:
     """Grey level of the marker of ``point_id``: ids count down from the brightest."""
     return first_level - level_step * int(point_id)
+
+
+def marker_levels(ids: np.ndarray, first_level: int, level_step: int, camera: str) -> list[int]:
+    """Grey levels of the markers of ``ids``; ValueError naming the usable ids when one does not fit."""
+    levels = [marker_level(int(i), first_level, level_step) for i in ids]
+    if min(levels, default=255) < _MIN_LEVEL or (len(ids) and int(np.min(ids)) < 0):
+        raise ValueError(
+            f"the {camera} camera encodes ids as grey levels: ids must be 0..{(first_level - _MIN_LEVEL) // level_step} "
+            f"(got {int(np.min(ids))}..{int(np.max(ids))}); use a smaller level_step"
+        )
+    return levels
 
 
 class RenderedCameraConfig(PinholeModelConfig):
@@ -43,21 +54,15 @@ class RenderedCamera(PinholeModelCamera):
 
     def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
-        darkest = marker_level(int(scene.ids.max()), c.first_level, c.level_step) if len(scene.ids) else 255
-        if darkest < _MIN_LEVEL or (len(scene.ids) and scene.ids.min() < 0):
-            raise ValueError(
-                f"the rendered camera encodes ids as grey levels: id {int(scene.ids.max())} needs level {darkest}, "
-                f"below {_MIN_LEVEL}; use a smaller level_step (ids must be 0..{(c.first_level - _MIN_LEVEL) // c.level_step})"
-            )
+        levels = marker_levels(scene.ids, c.first_level, c.level_step, "rendered")
         image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
         scale = 1 << _SHIFT
         radius = int(round(c.marker_radius_px * scale))
-        for (u, v), pid in zip(xy, scene.ids):
+        for (u, v), level in zip(xy, levels):
             if not (np.isfinite(u) and np.isfinite(v)):
                 continue
             if -c.marker_radius_px <= u <= c.image_width_px + c.marker_radius_px and -c.marker_radius_px <= v <= c.image_height_px + c.marker_radius_px:
-                level = marker_level(int(pid), c.first_level, c.level_step)
                 # cv2 pixel centres are at integers; ours at +0.5
                 centre = (int(round((u - 0.5) * scale)), int(round((v - 0.5) * scale)))
                 cv2.circle(image, centre, radius, level, thickness=-1, lineType=cv2.LINE_AA, shift=_SHIFT)
