@@ -65,11 +65,30 @@ def test_duplicate_name_from_two_distributions_names_both():
         _ep("pinhole", "a_mod:Cam", "uvservo.cameras", "dist-a"),
         _ep("pinhole", "b_mod:Cam", "uvservo.cameras", "dist-b"),
     )
+    assert reg.names("cameras") == ["pinhole"]  # listing still works
+    assert [e.distribution for e in reg.entries("cameras")] == ["dist-a", "dist-b"]
     with pytest.raises(RegistryError) as info:
-        reg.names("cameras")
+        reg.load("cameras", "pinhole")
     msg = str(info.value)
     assert "'pinhole' is registered twice" in msg
-    assert "dist-a" in msg and "dist-b" in msg
+    assert "dist-a" in msg and "dist-b" in msg and "a_mod:Cam" in msg and "b_mod:Cam" in msg
+
+
+def test_same_entry_seen_twice_is_not_a_duplicate():
+    ep = _ep("ghost", "uvservo_no_such_module_abc:Ghost", "uvservo.robots", "ghost-dist")
+    reg = _registry(ep, ep)
+    assert [e.distribution for e in reg.entries("robots")] == ["ghost-dist"]
+    with pytest.raises(RegistryError, match="ModuleNotFoundError"):
+        reg.load("robots", "ghost")
+
+
+def test_component_tables_derive_from_the_kinds():
+    from uvservo.config import COMPONENT_TABLES
+    from uvservo.kinds import KINDS as KIND_TABLE
+
+    assert COMPONENT_TABLES == {k.table: k.kind for k in KIND_TABLE}
+    assert list(COMPONENT_TABLES.values()) == list(KINDS)
+    assert KINDS == tuple(k.kind for k in KIND_TABLE)
 
 
 def test_plugin_import_failure_names_plugin_distribution_and_cause():
@@ -104,7 +123,9 @@ def test_incomplete_implementation_is_rejected(monkeypatch):
     mod.HalfCamera = HalfCamera
     monkeypatch.setitem(sys.modules, "uvservo_fake_plugin_mod2", mod)
     reg = _registry(_ep("half", "uvservo_fake_plugin_mod2:HalfCamera", "uvservo.cameras", "fake-dist"))
-    with pytest.raises(RegistryError, match="does not implement: observe"):
+    # read from the interface, so the test follows it when its methods change
+    missing = ", ".join(sorted(uvservo.Camera.__abstractmethods__ - {"image_size"}))
+    with pytest.raises(RegistryError, match=f"does not implement: {missing}$"):
         reg.load("cameras", "half")
 
 

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from uvservo.errors import ConfigError
+from uvservo.errors import ConfigError, RegistryError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -35,6 +35,8 @@ __all__ = [
     "apply_overrides",
     "format_validation_error",
     "validate_params",
+    "validate_component_params",
+    "check_config_model",
 ]
 
 
@@ -146,15 +148,17 @@ class ComponentSpec(BaseModel):
         return dict(self.model_extra or {})
 
 
-#: config table -> registry kind
-COMPONENT_TABLES: dict[str, str] = {
-    "robot": "robots",
-    "camera": "cameras",
-    "extractor": "feature_extractors",
-    "feature": "projective_features",
-    "estimator": "jacobian_estimators",
-    "control": "control_laws",
-}
+def __getattr__(name: str) -> Any:
+    # COMPONENT_TABLES (config table -> registry kind) is derived from
+    # uvservo.kinds, which imports the interfaces, which import this module:
+    # so it is built on first use rather than at import.
+    if name == "COMPONENT_TABLES":
+        from uvservo.kinds import KINDS
+
+        tables = {k.table: k.kind for k in KINDS}
+        globals()["COMPONENT_TABLES"] = tables
+        return tables
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class PipelineConfig(BaseModel):
@@ -203,6 +207,77 @@ def validate_params(config_cls: type[BaseModel], params: dict[str, Any], where: 
         return config_cls(**params)
     except ValidationError as err:
         raise ConfigError(format_validation_error(err, where, config_cls.model_fields)) from None
+
+
+def validate_component_params(cls: type, params: dict[str, Any], where: str) -> BaseModel:
+    """The config of component class ``cls`` built from ``params``.
+
+    A component whose ``Config`` is the bare :class:`ComponentConfig` (it
+    defines none of its own) takes no parameters. Otherwise as
+    :func:`validate_params`.
+
+    Parameters
+    ----------
+    cls : type
+        A component class.
+    params : dict
+        Its parameters, by name.
+    where : str
+        What to name in errors: ``"jacobian estimator 'broyden'"``, or a
+        config table such as ``"estimator"`` (keys are reported as
+        ``where.key``).
+
+    Raises
+    ------
+    ConfigError
+        A parameter is unknown or invalid.
+    """
+    config_cls = cls.Config
+    if config_cls is ComponentConfig and params:
+        raise ConfigError(
+            f"{where} takes no parameters (it defines no Config); got: {', '.join(map(str, params))}"
+        )
+    return validate_params(config_cls, params, where)
+
+
+def check_config_model(cfg: Any, where: str) -> None:
+    """Raise unless ``cfg`` is a frozen pydantic model forbidding unknown keys.
+
+    Any such model is a valid component ``Config``; subclassing
+    :class:`ComponentConfig` is the short way to get one.
+
+    Parameters
+    ----------
+    cfg : Any
+        The candidate config class.
+    where : str
+        What owns it, named first in the message: ``"The camera 'pinhole'
+        (mod:PinholeCamera) from distribution 'uvservo'"``.
+
+    Raises
+    ------
+    RegistryError
+        The message names ``where``, the class and every problem found.
+    """
+    if not (isinstance(cfg, type) and issubclass(cfg, BaseModel)):
+        raise RegistryError(
+            f"{where}: its Config is {cfg!r}, which is not a pydantic BaseModel subclass. "
+            f"Subclass uvservo.config.ComponentConfig."
+        )
+    mc = cfg.model_config
+    problems = []
+    if not mc.get("frozen"):
+        problems.append("is not frozen")
+    extra = mc.get("extra")
+    if extra != "forbid":
+        # pydantic's default, None, ignores unknown keys
+        problems.append(f"has extra={extra or 'ignore'!r}, expected extra='forbid'")
+    if problems:
+        raise RegistryError(
+            f"{where}: its Config {cfg.__module__}.{cfg.__qualname__} {' and '.join(problems)}. "
+            f"Set model_config = ConfigDict(frozen=True, extra='forbid'), or subclass "
+            f"uvservo.config.ComponentConfig without changing its model_config."
+        )
 
 
 def parse_config(data: dict[str, Any], source: str = "config") -> PipelineConfig:

@@ -1,10 +1,19 @@
 """The component registry, over Python entry points.
 
-One entry-point group per kind (``uvservo.robots``, ``uvservo.cameras``, ...).
-Each entry point names a class implementing that kind's interface. Listing
-names imports nothing; a class is imported only when it is asked for, and is
-then checked: it must subclass the kind's interface and carry a frozen,
-``extra="forbid"`` config model.
+One entry-point group per kind (``uvservo.robots``, ``uvservo.cameras``, ...;
+see :mod:`uvservo.kinds`). Each entry point names a class implementing that
+kind's interface. Listing names imports nothing; a class is imported only when
+it is asked for, and is then checked:
+
+- it subclasses the kind's interface and implements every abstract member;
+- every public method or property of the interface it overrides keeps the
+  interface's shape: a property stays a property, and a method takes the
+  interface's arguments by the same names in the same places (further
+  arguments need defaults);
+- its ``Config`` is a frozen pydantic model with ``extra="forbid"``.
+
+A name registered by two distributions fails when that name is loaded; the
+other names still load.
 
 Built-in components register exactly like third-party ones, in the
 ``[project.entry-points]`` tables of ``pyproject.toml``.
@@ -13,84 +22,261 @@ Built-in components register exactly like third-party ones, in the
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib.metadata as md
 import inspect
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable
 
-from pydantic import BaseModel
-
-from uvservo.config import ComponentConfig, validate_params
+from uvservo.config import ComponentConfig, check_config_model, validate_component_params
 from uvservo.errors import RegistryError, UnknownComponentError
-from uvservo.interfaces import INTERFACES, Component
+from uvservo.interfaces import Component
+from uvservo.kinds import ENTRY_POINT_PREFIX
+from uvservo.kinds import KINDS as _KINDS
+from uvservo.kinds import Kind, kind_of
 
 __all__ = [
     "KINDS",
     "ENTRY_POINT_PREFIX",
     "ComponentEntry",
     "Registry",
+    "check_component_class",
     "default_registry",
     "make",
     "list_components",
     "load",
 ]
 
-ENTRY_POINT_PREFIX = "uvservo."
-KINDS: tuple[str, ...] = tuple(INTERFACES)
-
-_KIND_LABEL = {
-    "robots": "robot",
-    "cameras": "camera",
-    "feature_extractors": "feature extractor",
-    "projective_features": "projective feature",
-    "jacobian_estimators": "jacobian estimator",
-    "control_laws": "control law",
-}
+#: the registry keys of the kinds, in pipeline order (see uvservo.kinds.KINDS)
+KINDS: tuple[str, ...] = tuple(k.kind for k in _KINDS)
 
 
 @dataclass(frozen=True)
 class ComponentEntry:
-    """One registered component, not yet imported."""
+    """One registered component, not yet imported.
+
+    ``conflict`` is set when other distributions register the same name
+    under other values: loading the entry then raises it.
+    """
 
     kind: str
     name: str
     value: str  # "module:Class"
     distribution: str
     loader: Callable[[], Any]
+    conflict: str | None = None
+
+    @property
+    def where(self) -> str:
+        return f"'{self.name}' ({self.value}) from distribution '{self.distribution}'"
 
     def load(self) -> type[Component]:
+        if self.conflict is not None:
+            raise RegistryError(self.conflict)
         try:
             obj = self.loader()
         except Exception as err:  # any import-time failure of a plugin
             raise RegistryError(
-                f"Could not load {_KIND_LABEL[self.kind]} '{self.name}' ({self.value}) "
-                f"from distribution '{self.distribution}': {type(err).__name__}: {err}"
+                f"Could not load {kind_of(self.kind).label} {self.where}: {type(err).__name__}: {err}"
             ) from err
-        check_component_class(self.kind, obj, f"'{self.name}' ({self.value}) from distribution '{self.distribution}'")
+        check_component_class(self.kind, obj, self.where)
         return obj
 
 
-def check_component_class(kind: str, obj: Any, where: str) -> None:
-    """Reject an entry that is not a proper implementation of ``kind``'s interface."""
-    interface = INTERFACES[kind]
-    label = _KIND_LABEL[kind]
+# ---------------------------------------------------------------- checks
+
+
+def check_component_class(kind: str | Kind, obj: Any, where: str) -> None:
+    """Reject ``obj`` unless it is a proper implementation of ``kind``'s interface.
+
+    Parameters
+    ----------
+    kind : str or Kind
+        Any spelling :func:`uvservo.kinds.kind_of` accepts.
+    obj : Any
+        The candidate class.
+    where : str
+        How to name it: ``"'broyden' (mod:Cls) from distribution 'uvservo'"``.
+
+    Raises
+    ------
+    RegistryError
+        Not a subclass of the interface, abstract, a method or property
+        whose shape differs from the interface's, or a bad ``Config``.
+    """
+    k = kind_of(kind)
+    interface = k.interface
     if not (inspect.isclass(obj) and issubclass(obj, interface)):
         raise RegistryError(
-            f"The {label} entry {where} is {obj!r}, which is not a subclass of "
+            f"The {k.label} {where} is {obj!r}, which is not a subclass of "
             f"uvservo.interfaces.{interface.__name__}"
         )
     if inspect.isabstract(obj):
         missing = ", ".join(sorted(obj.__abstractmethods__))
-        raise RegistryError(f"The {label} entry {where} does not implement: {missing}")
-    cfg = getattr(obj, "Config", None)
-    if not (inspect.isclass(cfg) and issubclass(cfg, BaseModel)):
-        raise RegistryError(f"The {label} entry {where} has no pydantic Config model")
-    mc = cfg.model_config
-    if not issubclass(cfg, ComponentConfig) and (mc.get("extra") != "forbid" or not mc.get("frozen")):
-        raise RegistryError(
-            f"The {label} entry {where}: {cfg.__name__} must be frozen with extra='forbid' "
-            f"(subclass uvservo.config.ComponentConfig)"
-        )
+        raise RegistryError(f"The {k.label} {where} does not implement: {missing}")
+    problems = _member_mismatches(interface, obj)
+    if len(problems) == 1:
+        raise RegistryError(f"The {k.label} {where}: {problems[0]}")
+    if problems:
+        raise RegistryError(f"The {k.label} {where} does not match its interface:\n  " + "\n  ".join(problems))
+    check_config_model(getattr(obj, "Config", None), f"The {k.label} {where}")
+
+
+_PROPERTIES = (property, functools.cached_property)
+_P = inspect.Parameter
+_POSITIONAL = (_P.POSITIONAL_ONLY, _P.POSITIONAL_OR_KEYWORD)
+
+
+def _interface_members(interface: type) -> dict[str, tuple[type, Any]]:
+    """Public methods and properties of ``interface`` and its Component bases.
+
+    Read from the class at call time, so the check follows the interfaces
+    as they are: ``name -> (defining class, attribute as stored)``.
+    """
+    out: dict[str, tuple[type, Any]] = {}
+    for base in reversed(interface.__mro__):
+        if not (isinstance(base, type) and issubclass(base, Component)):
+            continue
+        for name, attr in vars(base).items():
+            if name.startswith("_"):
+                continue
+            if isinstance(attr, (*_PROPERTIES, staticmethod, classmethod)) or inspect.isfunction(attr):
+                out[name] = (base, attr)
+    return out
+
+
+def _own_attribute(cls: type, name: str) -> tuple[type, Any] | None:
+    for klass in cls.__mro__:
+        if name in vars(klass):
+            return klass, vars(klass)[name]
+    return None
+
+
+def _function_of(attr: Any) -> tuple[Callable, bool] | None:
+    """``(function, takes self or cls first)`` of a stored method, or None."""
+    if isinstance(attr, staticmethod):
+        return attr.__func__, False
+    if isinstance(attr, classmethod):
+        return attr.__func__, True
+    if inspect.isfunction(attr):
+        return attr, True
+    return None
+
+
+def _signature(func: Callable) -> inspect.Signature | None:
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):  # builtins and extension types may have none
+        return None
+    return sig.replace(
+        parameters=[p.replace(annotation=_P.empty) for p in sig.parameters.values()],
+        return_annotation=inspect.Signature.empty,
+    )
+
+
+def _member_mismatches(interface: type, cls: type) -> list[str]:
+    problems = []
+    for name, (owner, expected) in _interface_members(interface).items():
+        found = _own_attribute(cls, name)
+        if found is None or found[0] in interface.__mro__:
+            continue  # inherited from the interface, not overridden
+        got = found[1]
+        problem = _mismatch(name, owner.__name__, expected, got)
+        if problem:
+            problems.append(problem)
+    return problems
+
+
+def _describe(attr: Any) -> str:
+    if isinstance(attr, _PROPERTIES):
+        return "a property"
+    if _function_of(attr) is not None or callable(attr):
+        return "a method"
+    return f"the {type(attr).__name__} {attr!r}"
+
+
+def _mismatch(name: str, owner: str, expected: Any, got: Any) -> str | None:
+    """What is wrong with ``got`` overriding ``owner.name`` (``expected``), or None."""
+    qualname = f"{owner}.{name}"
+    if isinstance(expected, _PROPERTIES):
+        if isinstance(got, _PROPERTIES):
+            return None
+        return f"{name} is {_describe(got)}, but {qualname} is a property (decorate it with @property)"
+    if isinstance(got, _PROPERTIES) or _function_of(got) is None:
+        if not isinstance(got, _PROPERTIES) and callable(got):
+            return None  # a callable object we cannot take apart; let it be
+        return f"{name} is {_describe(got)}, but {qualname} is a method"
+    exp_func, exp_bound = _function_of(expected)
+    got_func, got_bound = _function_of(got)
+    exp_sig, got_sig = _signature(exp_func), _signature(got_func)
+    if exp_sig is None or got_sig is None:
+        return None
+    exp_params = list(exp_sig.parameters.values())[1 if exp_bound else 0 :]
+    got_params = list(got_sig.parameters.values())
+    if got_bound:
+        if not got_params:
+            return f"{name}{got_sig} does not match {qualname}{exp_sig}: it takes no 'self'"
+        if got_params[0].kind in _POSITIONAL:
+            got_params = got_params[1:]
+    problem = _parameter_mismatch(exp_params, got_params)
+    if problem is None:
+        return None
+    return f"{name}{got_sig} does not match {qualname}{exp_sig}: {problem}"
+
+
+def _parameter_mismatch(expected: list[inspect.Parameter], got: list[inspect.Parameter]) -> str | None:
+    """What keeps ``got`` (self dropped) from taking every call ``expected`` takes."""
+    got_pos = [p for p in got if p.kind in _POSITIONAL]
+    got_by_name = {p.name: p for p in got if p.kind is not _P.POSITIONAL_ONLY}
+    var_pos = any(p.kind is _P.VAR_POSITIONAL for p in got)
+    var_kw = any(p.kind is _P.VAR_KEYWORD for p in got)
+    exp_pos = [p for p in expected if p.kind in _POSITIONAL]
+    matched: set[str] = set()
+
+    for i, e in enumerate(exp_pos):
+        if i >= len(got_pos):
+            # the loop passes these by position: *args covers them, **kwargs does not
+            if var_pos:
+                continue
+            if e.name in got_by_name and got_by_name[e.name].kind is _P.KEYWORD_ONLY:
+                return f"argument '{e.name}' is keyword-only, but is passed by position"
+            return f"missing argument '{e.name}'"
+        g = got_pos[i]
+        matched.add(g.name)
+        if e.kind is _P.POSITIONAL_OR_KEYWORD:
+            if g.name != e.name:
+                if any(p.name == e.name for p in got):
+                    return f"'{g.name}' stands where argument '{e.name}' is expected"
+                return f"missing argument '{e.name}' ('{g.name}' stands in its place)"
+            if g.kind is _P.POSITIONAL_ONLY:
+                return f"argument '{e.name}' is positional-only, but may be passed by name"
+        if e.default is not _P.empty and g.default is _P.empty:
+            return f"argument '{g.name}' has no default, but callers may omit it (default {e.default!r})"
+
+    for e in expected:
+        if e.kind is _P.KEYWORD_ONLY:
+            g = got_by_name.get(e.name)
+            if g is None:
+                if var_kw:
+                    continue
+                return f"missing argument '{e.name}'"
+            matched.add(g.name)
+            if e.default is not _P.empty and g.default is _P.empty:
+                return f"argument '{g.name}' has no default, but callers may omit it (default {e.default!r})"
+        elif e.kind is _P.VAR_POSITIONAL and not var_pos:
+            return f"missing *{e.name}"
+        elif e.kind is _P.VAR_KEYWORD and not var_kw:
+            return f"missing **{e.name}"
+
+    for g in got:
+        if g.name in matched or g.kind in (_P.VAR_POSITIONAL, _P.VAR_KEYWORD):
+            continue
+        if g.default is _P.empty:
+            return f"extra argument '{g.name}' has no default"
+    return None
+
+
+# ---------------------------------------------------------------- registry
 
 
 def _entry_points_of(group: str):
@@ -102,8 +288,21 @@ def _distribution_name(ep) -> str:
     return getattr(dist, "name", None) or "<unknown distribution>"
 
 
+def _conflict_message(k: Kind, name: str, entries: list[ComponentEntry]) -> str:
+    by = [f"by distribution '{e.distribution}' ({e.value})" for e in entries]
+    times = "twice" if len(by) == 2 else f"{len(by)} times"
+    return (
+        f"The {k.label} name '{name}' is registered {times}: {', '.join(by[:-1])} and {by[-1]}. "
+        f"Uninstall all but one."
+    )
+
+
 class Registry:
     """Registered components by kind.
+
+    Every method taking a ``kind`` accepts any spelling
+    :func:`uvservo.kinds.kind_of` does: ``"jacobian_estimators"``,
+    ``"jacobian_estimator"``, ``"estimator"``, ``"jacobian estimator"``, ...
 
     Parameters
     ----------
@@ -114,98 +313,106 @@ class Registry:
 
     def __init__(self, entry_points: Callable[[str], Iterable[Any]] | None = None):
         self._source = entry_points or _entry_points_of
-        self._entries: dict[str, dict[str, ComponentEntry]] | None = None
+        self._entries: dict[str, dict[str, list[ComponentEntry]]] | None = None
         self._extra: dict[str, dict[str, ComponentEntry]] = {k: {} for k in KINDS}
         self._classes: dict[tuple[str, str], type[Component]] = {}
 
     # -- discovery (imports nothing)
-    def _scan(self) -> dict[str, dict[str, ComponentEntry]]:
+    def _scan(self) -> dict[str, dict[str, list[ComponentEntry]]]:
         if self._entries is None:
-            entries: dict[str, dict[str, ComponentEntry]] = {}
-            for kind in KINDS:
-                found: dict[str, ComponentEntry] = {}
-                for ep in self._source(ENTRY_POINT_PREFIX + kind):
-                    entry = ComponentEntry(kind, ep.name, ep.value, _distribution_name(ep), ep.load)
-                    prev = found.get(ep.name)
-                    if prev is not None and prev.value != entry.value:
-                        raise RegistryError(
-                            f"The {_KIND_LABEL[kind]} name '{ep.name}' is registered twice: "
-                            f"by distribution '{prev.distribution}' ({prev.value}) and by "
-                            f"distribution '{entry.distribution}' ({entry.value}). Uninstall one."
-                        )
-                    found[ep.name] = entry
-                entries[kind] = found
+            entries: dict[str, dict[str, list[ComponentEntry]]] = {}
+            for k in _KINDS:
+                found: dict[str, list[ComponentEntry]] = {}
+                for ep in self._source(k.group):
+                    same = found.setdefault(ep.name, [])
+                    if any(e.value == ep.value for e in same):
+                        continue  # one distribution seen twice on the path
+                    same.append(ComponentEntry(k.kind, ep.name, ep.value, _distribution_name(ep), ep.load))
+                for name, same in found.items():
+                    if len(same) > 1:
+                        conflict = _conflict_message(k, name, same)
+                        found[name] = [
+                            ComponentEntry(e.kind, e.name, e.value, e.distribution, e.loader, conflict) for e in same
+                        ]
+                entries[k.kind] = found
             self._entries = entries
         return self._entries
 
-    def _all(self, kind: str) -> dict[str, ComponentEntry]:
-        kind = _plural(kind)
-        self._check_kind(kind)
-        return {**self._scan()[kind], **self._extra[kind]}
-
-    @staticmethod
-    def _check_kind(kind: str) -> None:
-        if kind not in KINDS:
-            close = difflib.get_close_matches(kind, KINDS, n=1)
-            hint = f" Did you mean '{close[0]}'?" if close else ""
-            raise UnknownComponentError(f"Unknown component kind '{kind}'.{hint} Kinds: {', '.join(KINDS)}.")
+    def _all(self, kind: Kind) -> dict[str, list[ComponentEntry]]:
+        return {**self._scan()[kind.kind], **{n: [e] for n, e in self._extra[kind.kind].items()}}
 
     def names(self, kind: str) -> list[str]:
         """Sorted names registered for ``kind``; imports nothing."""
-        return sorted(self._all(kind))
+        return sorted(self._all(kind_of(kind)))
 
     def entries(self, kind: str) -> list[ComponentEntry]:
-        """The entries of ``kind``, sorted by name; imports nothing."""
-        return [e for _, e in sorted(self._all(kind).items())]
+        """The entries of ``kind``, sorted by name; imports nothing.
+
+        A name registered by several distributions has one entry for each.
+        """
+        return [e for _, same in sorted(self._all(kind_of(kind)).items()) for e in same]
 
     def register(self, kind: str, name: str, cls: type[Component], distribution: str = "<runtime>") -> None:
         """Register a class in this process (for notebooks and tests).
 
-        Installed packages register through entry points instead.
+        Installed packages register through entry points instead. The class
+        goes through the same checks as an entry point's.
         """
-        kind = _plural(kind)
-        self._check_kind(kind)
-        check_component_class(kind, cls, f"'{name}'")
-        existing = self._all(kind).get(name)
-        if existing is not None:
+        k = kind_of(kind)
+        value = f"{cls.__module__}:{cls.__qualname__}" if inspect.isclass(cls) else repr(cls)
+        check_component_class(k, cls, f"'{name}' ({value})")
+        existing = self._all(k).get(name)
+        if existing:
             raise RegistryError(
-                f"The {_KIND_LABEL[kind]} name '{name}' is already registered by distribution "
-                f"'{existing.distribution}' ({existing.value})"
+                f"The {k.label} name '{name}' is already registered by distribution "
+                f"'{existing[0].distribution}' ({existing[0].value})"
             )
-        value = f"{cls.__module__}:{cls.__qualname__}"
-        self._extra[kind][name] = ComponentEntry(kind, name, value, distribution, lambda: cls)
+        self._extra[k.kind][name] = ComponentEntry(k.kind, name, value, distribution, lambda: cls)
 
     # -- loading
     def load(self, kind: str, name: str) -> type[Component]:
-        """Import and check the class registered as ``name``."""
-        kind = _plural(kind)
-        key = (kind, name)
+        """Import and check the class registered as ``name``.
+
+        Raises
+        ------
+        UnknownComponentError
+            No such kind or name; the message suggests the closest.
+        RegistryError
+            The class cannot be imported, fails a check, or the name is
+            registered by several distributions.
+        """
+        k = kind_of(kind)
+        key = (k.kind, name)
         if key not in self._classes:
-            entries = self._all(kind)
-            entry = entries.get(name)
-            if entry is None:
-                label = _KIND_LABEL[kind]
+            entries = self._all(k)
+            same = entries.get(name)
+            if not same:
                 available = sorted(entries)
                 close = difflib.get_close_matches(name, available, n=1)
                 hint = f" Did you mean '{close[0]}'?" if close else ""
                 raise UnknownComponentError(
-                    f"Unknown {label} '{name}'.{hint} Available: {', '.join(available) or '(none)'}."
+                    f"Unknown {k.label} '{name}'.{hint} Available: {', '.join(available) or '(none)'}."
                 )
-            self._classes[key] = entry.load()
+            self._classes[key] = same[0].load()
         return self._classes[key]
 
     def make(self, kind: str, name: str, /, **params) -> Component:
-        """Build a validated component: ``make("jacobian_estimators", "broyden", alpha=0.5)``."""
-        kind = _plural(kind)
-        cls = self.load(kind, name)
-        config = validate_params(cls.Config, params, f"{_KIND_LABEL[kind]} '{name}'")
-        return cls(config)
+        """Build a validated component: ``make("jacobian_estimators", "broyden", alpha=0.5)``.
+
+        Raises
+        ------
+        ConfigError
+            A parameter is unknown or invalid, or the component takes none.
+        """
+        k = kind_of(kind)
+        cls = self.load(k, name)
+        return cls(validate_component_params(cls, params, f"{k.label} '{name}'"))
 
     def name_of(self, kind: str, cls: type) -> str | None:
         """The name ``cls`` is registered under for ``kind``, or None; imports nothing."""
         value = f"{cls.__module__}:{cls.__qualname__}"
-        for name, entry in self._all(kind).items():
-            if entry.value == value:
+        for name, same in self._all(kind_of(kind)).items():
+            if any(e.value == value for e in same):
                 return name
         return None
 
@@ -227,27 +434,19 @@ def default_registry() -> Registry:
 def make(kind: str, name: str, /, **params) -> Component:
     """Build component ``name`` of ``kind`` with validated ``params``.
 
-    ``kind`` is one of :data:`KINDS`; singular forms (``"robot"``,
-    ``"jacobian_estimator"``) are accepted too.
+    ``kind`` is any spelling :func:`uvservo.kinds.kind_of` accepts: a key of
+    :data:`KINDS`, its singular (``"robot"``, ``"jacobian_estimator"``), its
+    config table (``"estimator"``) or label (``"jacobian estimator"``).
     """
-    return default_registry().make(_plural(kind), name, **params)
+    return default_registry().make(kind, name, **params)
 
 
 def load(kind: str, name: str) -> type[Component]:
-    """The class registered as ``name`` of ``kind``."""
-    return default_registry().load(_plural(kind), name)
+    """The class registered as ``name`` of ``kind`` (any spelling)."""
+    return default_registry().load(kind, name)
 
 
 def list_components() -> dict[str, list[ComponentEntry]]:
-    """Every registered component by kind; imports nothing."""
+    """Every registered component by kind key; imports nothing."""
     reg = default_registry()
     return {kind: reg.entries(kind) for kind in KINDS}
-
-
-def _plural(kind: str) -> str:
-    if kind in KINDS:
-        return kind
-    for k in KINDS:
-        if k.rstrip("s") == kind or _KIND_LABEL[k].replace(" ", "_") == kind:
-            return k
-    return kind
