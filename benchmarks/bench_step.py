@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 import uvservo
-from uvservo import Pipeline, Scene
+from uvservo import Pipeline
 from uvservo.experiments import median_time_us
+from uvservo.sim import Scene, World
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,19 +40,19 @@ def main(argv=None) -> None:
     # the parts, at a state in the middle of the run
     robot, camera, extractor, feature, estimator, control = (
         pipe.robot, pipe.camera, pipe.extractor, pipe.feature, pipe.estimator, pipe.control)
-    robot.reset(record.q_start)
-    scene = Scene(record.target_world)
+    world = World(robot, camera, Scene(record.target_world))
     mid = len(record.q) // 2
-    robot.reset(record.q[mid])
+    world.place(record.q[mid])
+    servo = pipe.servo()
+    servo.sensing.ids = record.ids
     q = robot.q
-    T = robot.camera_pose()
-    obs = camera.observe(T, scene)
-    pts = extractor.extract(obs).aligned(scene.ids)
+    obs = camera.capture()
+    pts = extractor.extract(obs).aligned(record.ids)
     p_i, p_d, s_d = record.points_initial, record.points_desired, record.s_desired
     s = feature.compute(p_i, pts, p_d)
     estimator.reset(robot.n_joints, s.size)
     rng = np.random.default_rng(0)
-    J0 = np.array(pipe._explore(lambda: feature.compute(p_i, pipe._points(scene), p_d), feed=True))
+    J0 = servo.explorer.jacobian(lambda: feature.compute(p_i, servo.sensing.points(), p_d), on_sample=estimator.update)
     estimator.initialize(q, s, J0)
     for _ in range(50):  # a neighbourhood of samples, as along a path
         dq = rng.normal(0, 0.01, q.size)
@@ -59,9 +60,9 @@ def main(argv=None) -> None:
     J = estimator.jacobian(q)
 
     parts = {
-        "robot.camera_pose": lambda: robot.camera_pose(),
-        "camera.observe": lambda: camera.observe(T, scene),
-        "extractor.extract+align": lambda: extractor.extract(obs).aligned(scene.ids),
+        "robot.q": lambda: robot.q,
+        "camera.capture": lambda: camera.capture(),
+        "extractor.extract+align": lambda: extractor.extract(obs).aligned(record.ids),
         "feature.compute": lambda: feature.compute(p_i, pts, p_d),
         "estimator.update+jacobian": lambda: (estimator.update(q, s), estimator.jacobian(q)),
         "control.velocity": lambda: control.velocity(s, s_d, J, J0),

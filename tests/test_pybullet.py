@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import uvservo
-from uvservo import Pipeline, Scene
+from uvservo import Pipeline
+from uvservo.sim import Scene
 from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
 from uvservo.math.transforms import euler_xyz_deg, make_transform
 
@@ -40,10 +41,10 @@ def test_rendered_markers_are_found_where_the_pinhole_model_projects_them():
     scene = Scene(DEFAULT_TARGET_POINTS_M)
     for k in range(4):
         T = make_transform(euler_xyz_deg([k, -2 * k, 40 * k]), [0.01 * k, -0.01 * k, 0.1 * k])
-        found = blobs.extract(cam.observe(T, scene))
+        found = blobs.extract(cam.render(T, scene))
         assert not found.missing.any()
         # a sphere's silhouette centroid, without anti-aliasing
-        assert np.max(np.linalg.norm(found.xy - pinhole.observe(T, scene).points, axis=1)) < 0.3
+        assert np.max(np.linalg.norm(found.xy - pinhole.render(T, scene).points, axis=1)) < 0.3
 
 
 @pytest.mark.parametrize("mode", ["kinematic", "dynamic"])

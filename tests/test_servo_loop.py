@@ -95,13 +95,15 @@ def _run_with_fault(exc, fail_at=15):
     feature = FailingFeature(fail_at, exc)
     pipe = make_pipeline(feature=feature)
     log = CommandLog(pipe.robot)
-    original_loop = pipe._loop
+    servo = pipe.servo()
+    original_run = servo.run
 
-    def loop(scene, teaching, record):
+    def run(teaching, record=None, on_step=None):
         feature.armed = True  # fail during the loop, not while teaching
-        original_loop(scene, teaching, record)
+        return original_run(teaching, record, on_step)
 
-    pipe._loop = loop
+    servo.run = run
+    pipe.servo = lambda: servo
     rec = pipe.run(B)
     return rec, log, pipe
 
@@ -163,7 +165,9 @@ def test_record_arrays_and_summary_roundtrip(tmp_path):
     K = len(rec.q)
     assert data["q"].shape == (K, 6)
     assert data["points"].shape == (K, 6, 2)
-    assert data["T_world_cam"].shape == (K, 4, 4)
+    assert data["true_T_world_cam"].shape == (K, 4, 4)
+    for key in ("q", "points", "qdot", "s", "error", "step_time_s", "path_t"):
+        assert data[key].shape[0] == K, key
     assert data["qdot"].shape == (K, 6)
     assert data["error"].shape == data["s"].shape
 
@@ -172,9 +176,10 @@ def test_reference_jacobian_error_is_recorded_per_step():
     """eq. 7-9: with record_reference_jacobian the run keeps nu = ||J_R - J||_F per step."""
     rec = make_pipeline(run=RunConfig(progress=False, max_iterations=300, record_reference_jacobian=True)).run(B)
     assert rec.status == "converged"
-    assert len(rec.nu) == rec.iterations
-    nu = np.array(rec.nu)
-    assert np.all(np.isfinite(nu))
+    # one entry per observed step; the last step sent no command and measured none
+    assert len(rec.nu) == len(rec.q) == rec.iterations + 1
+    nu = np.array(rec.nu[:-1])
+    assert np.all(np.isfinite(nu)) and np.isnan(rec.nu[-1])
     # the first estimate is the exploratory Jacobian itself
     assert nu[0] < 1e-6 * np.linalg.norm(rec.s[0])
     assert rec.summary()["final_jacobian_error_nu"] == pytest.approx(nu[-1])

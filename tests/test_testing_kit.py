@@ -6,6 +6,7 @@ from pydantic import BaseModel
 
 import uvservo
 from uvservo import testing
+from uvservo.errors import ConfigError
 
 FreeCamera = uvservo.load("robots", "free-camera")
 Pinhole = uvservo.load("cameras", "pinhole")
@@ -25,8 +26,8 @@ class NoLimits(FreeCamera):
 
 
 class SeesBehind(Pinhole):
-    def observe(self, T_world_cam, scene):
-        obs = super().observe(T_world_cam, scene)
+    def render(self, T_world_cam, scene):
+        obs = super().render(T_world_cam, scene)
         pts = np.nan_to_num(obs.points, nan=10.0)
         return type(obs)(image_size=obs.image_size, points=pts, ids=obs.ids)
 
@@ -42,8 +43,8 @@ class Unseeded(Pinhole):
         super().__init__(config, **params)
         self._calls = 0
 
-    def observe(self, T_world_cam, scene):
-        obs = super().observe(T_world_cam, scene)
+    def render(self, T_world_cam, scene):
+        obs = super().render(T_world_cam, scene)
         self._calls += 1
         return type(obs)(image_size=obs.image_size, points=obs.points + 1e-3 * self._calls, ids=obs.ids)
 
@@ -108,5 +109,43 @@ def test_check_component_runs_every_check():
 
 
 def test_unknown_kind():
-    with pytest.raises(ValueError, match="Unknown component kind"):
-        testing.component_checks("robot")
+    with pytest.raises(ValueError, match="Unknown component kind 'robotz'"):
+        testing.component_checks("robotz")
+
+
+def test_every_spelling_of_a_kind_gives_the_same_checks():
+    names = [c.__name__ for c in testing.component_checks("jacobian_estimators")]
+    for spelling in ("estimator", "jacobian_estimator", "jacobian estimator"):
+        assert [c.__name__ for c in testing.component_checks(spelling)] == names
+
+
+def test_the_kit_takes_a_class_with_params_or_an_instance():
+    testing.check_component("estimator", (Broyden, {"alpha": 0.5}))
+    testing.check_component("control", uvservo.make("control_law", "proportional", gain=0.3))
+    # the parameters are used: an invalid one fails the construction check
+    with pytest.raises(ConfigError, match="alpha"):
+        testing.check_component("estimator", (Broyden, {"alpha": -1.0}))
+
+
+def test_simulated_components_get_their_simulation_checks_and_hardware_ones_do_not():
+    sim = {c.__name__ for c in testing.component_checks("robots", FreeCamera)}
+    assert "check_simulated_robot_pose_and_ik" in sim
+    hardware = {c.__name__ for c in testing.component_checks("robots")}
+    assert "check_simulated_robot_pose_and_ik" not in hardware
+    assert "check_camera_projection" in {c.__name__ for c in testing.component_checks("cameras", Pinhole)}
+
+
+class WrongSignature(Broyden):
+    def update(self, q):  # the interface's update takes (q, s)
+        super().update(q, q)
+
+
+@testing.parametrize_with_checks([("jacobian_estimators", WrongSignature)])
+def test_a_failed_interface_check_is_reported_once(kind, component, check):
+    """Only check_interface fails; every other check of the component is skipped, not failed again."""
+    if check.__name__ == "check_interface":
+        with pytest.raises(AssertionError, match=r"update\(self, q\) does not match"):
+            check(kind, component)
+    else:
+        with pytest.raises(pytest.skip.Exception, match="failed check_interface"):
+            check(kind, component)

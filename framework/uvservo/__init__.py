@@ -4,8 +4,12 @@ Build components by name with :func:`make`, compose them in a
 :class:`Pipeline`, and run a scenario::
 
     import uvservo
-    pipe = uvservo.Pipeline.from_config(uvservo.load_config("examples/configs/translation_b.toml"))
-    record = pipe.run(uvservo.ScenarioConfig(translation_m=(0.054, 0.054, -0.054)))
+    pipe = uvservo.Pipeline.from_config(uvservo.load_config("examples/configs/trifocal_b.toml"))
+    record = pipe.run()  # in simulation, on the config's scenario
+
+``pipe.servo()`` is the same loop for a real arm and camera. The simulation
+(:mod:`uvservo.sim`: ``Scene``, ``RunRecord``, ``simulate``) is imported only
+when first used, so that importing the loop never imports it.
 """
 
 from uvservo.config import (
@@ -37,11 +41,11 @@ from uvservo.interfaces import (
     Observation,
     ProjectiveFeature,
     Robot,
-    Scene,
 )
 from uvservo.pipeline import Pipeline
-from uvservo.record import STATUSES, RunRecord
+from uvservo.record import STATUSES, ServoRecord
 from uvservo.registry import KINDS, Registry, list_components, load, make
+from uvservo.servo import Servo, Teaching
 
 __version__ = "0.1.0"
 
@@ -53,6 +57,9 @@ __all__ = [
     "Registry",
     "KINDS",
     "Pipeline",
+    "Servo",
+    "Teaching",
+    "ServoRecord",
     "RunRecord",
     "STATUSES",
     "load_config",
@@ -70,6 +77,8 @@ __all__ = [
     "Scene",
     "Observation",
     "ImagePoints",
+    "simulate",
+    "World",
     "UvservoError",
     "ConfigError",
     "RegistryError",
@@ -81,3 +90,14 @@ __all__ = [
     "UnreachableError",
     "JointLimitError",
 ]
+
+
+_SIMULATION = {"Scene", "RunRecord", "simulate", "World"}
+
+
+def __getattr__(name: str):
+    if name in _SIMULATION:
+        import uvservo.sim
+
+        return getattr(uvservo.sim, name)
+    raise AttributeError(f"module 'uvservo' has no attribute {name!r}")

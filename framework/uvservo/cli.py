@@ -1,7 +1,9 @@
 """The ``uvservo`` command line.
 
 Exit codes of ``uvservo run``: 0 converged; 1 ran but did not converge (the
-status says why); 2 bad config or usage (the message names the key).
+status says why); 2 bad config or usage (the message names the key); 3 a
+component raised an unexpected error (status ``component_error``; the record
+is kept and the traceback printed and written to ``log.txt``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from uvservo.registry import KINDS, list_components
 
 __all__ = ["main"]
 
-EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE = 0, 1, 2
+EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR = 0, 1, 2, 3
 
 
 def _cmd_list(args) -> int:
@@ -80,7 +82,10 @@ def _cmd_run(args) -> int:
     print(f"uvservo run {args.config}")
     print(f"  pipeline        {names}")
     print(f"  status          {summary['status']}  ({summary['reason']})")
-    print(f"  iterations      {summary['iterations']}  (explorations: {summary['explorations']})")
+    print(
+        f"  iterations      {summary['iterations']}  (exploration episodes: {summary['explorations']}, "
+        f"exploratory travel {summary['exploratory_travel_rad']:.3g} rad)"
+    )
     print(f"  feature error   {_fmt(summary['final_feature_error'], spec='.3e')}")
     print(f"  position error  {_fmt(summary['final_position_error_m'] and summary['final_position_error_m'] * 1e3, ' mm')}")
     print(f"  rotation error  {_fmt(summary['final_rotation_error_deg'], ' deg')}")
@@ -89,6 +94,11 @@ def _cmd_run(args) -> int:
     print(f"  step time       {_fmt(summary['mean_step_time_s'] and summary['mean_step_time_s'] * 1e3, ' ms')} (mean)")
     if out is not None:
         print(f"  wrote           {out / 'summary.json'}, {out / 'record.npz'}")
+    if record.status == "component_error":
+        print(f"uvservo: a component raised an unexpected error:\n{record.traceback}", file=sys.stderr, end="")
+        if out is not None:
+            (out / "log.txt").write_text(record.traceback)
+        return EXIT_COMPONENT_ERROR
     return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
 
 

@@ -18,7 +18,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from uvservo.config import load_config
-from uvservo.record import RunRecord
+from uvservo.sim import RunRecord
 
 __all__ = ["PAPER_EXPERIMENTS", "median_time_us", "Outcome", "run_config", "markdown_table", "failures", "format_number"]
 

@@ -9,8 +9,12 @@ Array conventions, declared once for the whole library:
   ``T_world_cam`` is the camera's pose in the world frame.
 
 Every component is built from a frozen pydantic config (``Config`` class
-attribute) and keeps it as ``self.config``. Controllers (feature, estimator,
-control law) see only image points and joint angles, never poses.
+attribute) and keeps it as ``self.config``.
+
+The six interfaces are shaped like hardware: a robot reads its joint angles
+and takes joint velocities, a camera captures an image. Nothing here knows a
+pose, a scene or inverse kinematics; the simulation adds those through its own
+interfaces in :mod:`uvservo.sim`, which the servo loop never imports.
 """
 
 from __future__ import annotations
@@ -21,12 +25,11 @@ from typing import ClassVar, Sequence
 
 import numpy as np
 
-from uvservo.config import ComponentConfig, validate_params
+from uvservo.config import ComponentConfig, validate_component_params
 from uvservo.errors import ConfigError
 
 __all__ = [
     "Component",
-    "Scene",
     "Observation",
     "ImagePoints",
     "Robot",
@@ -57,7 +60,7 @@ class Component(ABC):
         if config is not None and params:
             raise ConfigError(f"{type(self).__name__}: pass either a config or keyword parameters, not both")
         if config is None:
-            config = validate_params(self.Config, params, type(self).__name__)
+            config = validate_component_params(type(self), params, type(self).__name__)
         elif not isinstance(config, self.Config):
             raise ConfigError(
                 f"{type(self).__name__} expects a {self.Config.__name__}, got {type(config).__name__}"
@@ -73,32 +76,8 @@ class Component(ABC):
 
 
 @dataclass(frozen=True)
-class Scene:
-    """What the camera looks at: target points in the world frame.
-
-    Attributes
-    ----------
-    points_world : (N, 3) array, metres
-    ids : (N,) int array, stable point identifiers
-    """
-
-    points_world: np.ndarray
-    ids: np.ndarray = None  # type: ignore[assignment]
-
-    def __post_init__(self):
-        pts = np.asarray(self.points_world, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"Scene.points_world must have shape (N, 3), got {pts.shape}")
-        object.__setattr__(self, "points_world", pts)
-        ids = np.arange(len(pts)) if self.ids is None else np.asarray(self.ids, dtype=int)
-        if ids.shape != (len(pts),):
-            raise ValueError(f"Scene.ids must have shape ({len(pts)},), got {ids.shape}")
-        object.__setattr__(self, "ids", ids)
-
-
-@dataclass(frozen=True)
 class Observation:
-    """What a camera returns for one robot state.
+    """What a camera returns for one capture.
 
     Attributes
     ----------
@@ -169,7 +148,12 @@ class ImagePoints:
 
 
 class Robot(Component):
-    """A manipulator commanded in joint velocity."""
+    """A manipulator commanded in joint velocity, as a real arm's controller is.
+
+    It reports its joint angles and takes velocity commands; it knows nothing
+    of where its camera is. A simulated robot adds pose, IK and teleporting
+    through :class:`uvservo.sim.SimulatedRobot`.
+    """
 
     @property
     @abstractmethod
@@ -186,34 +170,13 @@ class Robot(Component):
     def q(self) -> np.ndarray:
         """``(n,)`` current joint positions, radians (a copy)."""
 
-    @property
-    @abstractmethod
-    def q_start(self) -> np.ndarray:
-        """``(n,)`` the configuration a run starts from, radians."""
-
-    @abstractmethod
-    def reset(self, q: np.ndarray) -> None:
-        """Move instantly to joint positions ``q (n,)`` (simulation set-up)."""
-
     @abstractmethod
     def apply_velocity(self, qdot: np.ndarray, dt: float) -> None:
-        """Apply joint velocity ``qdot (n,)`` rad/s for ``dt`` seconds."""
+        """Apply joint velocity ``qdot (n,)`` rad/s for ``dt`` seconds.
 
-    @abstractmethod
-    def camera_pose(self) -> np.ndarray:
-        """``(4, 4)`` true camera pose ``T_world_cam``.
-
-        Simulation ground truth, for the harness and evaluation only: no
-        feature, estimator or control law may read it.
-        """
-
-    @abstractmethod
-    def inverse_kinematics(self, T_world_cam: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
-        """Joint positions ``(n,)`` that put the camera at ``T_world_cam``.
-
-        For the simulation harness only (teaching the desired view). Raises
-        :class:`~uvservo.errors.UnreachableError` when no solution within
-        the joint limits is found.
+        Raises ValueError for a non-finite or mis-shaped command and
+        :class:`~uvservo.errors.JointLimitError`, without moving, for a step
+        past a joint limit.
         """
 
     def stop(self) -> None:
@@ -222,7 +185,11 @@ class Robot(Component):
 
 
 class Camera(Component):
-    """Produces an observation of a scene from a camera pose."""
+    """Captures what the camera sees now, as a real camera does.
+
+    A simulated camera gets its pose and the scene from the world it is
+    attached to (:class:`uvservo.sim.SimulatedCamera`), never from the loop.
+    """
 
     @property
     @abstractmethod
@@ -230,11 +197,8 @@ class Camera(Component):
         """``(width, height)`` in pixels."""
 
     @abstractmethod
-    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
-        """Observe ``scene`` from pose ``T_world_cam (4, 4)``."""
-
-    def reset(self, seed: int | None = None) -> None:
-        """Start a run; reseed any noise."""
+    def capture(self) -> Observation:
+        """One observation of the camera's current view."""
 
 
 class FeatureExtractor(Component):

@@ -1,15 +1,22 @@
-"""The record of one servo run: per-step data, final status and summary."""
+"""What the servo loop saw, step by step: the record any run writes.
+
+The loop records only what a real arm and camera give it: joint angles, image
+points, features, commands and timing. A simulated run adds the ground truth
+it knows (poses, the target) beside it in :class:`uvservo.sim.RunRecord`.
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["STATUSES", "RunRecord"]
+__all__ = ["STATUSES", "ServoRecord", "write_atomic"]
 
 #: every status a run can end with
 STATUSES = (
@@ -21,29 +28,39 @@ STATUSES = (
     "joint_limit",
     "unreachable",
     "interrupted",
+    "component_error",
 )
+
+#: per-step lists, one entry per observed step
+_PER_STEP = ("q", "s", "error", "points", "qdot", "step_time_s", "nu", "explorations", "path_t")
+#: values fixed at teaching
+_TAUGHT = ("s_desired", "q_start", "q_desired", "points_initial", "points_desired", "ids")
 
 
 @dataclass
-class RunRecord:
-    """What a servo run did, step by step.
+class ServoRecord:
+    """What a servo run did, as the loop saw it.
 
     Per-step lists (one entry per observed step ``k``): ``q (n,)``, ``s (M,)``,
     ``error = s - s_desired (M,)``, ``points (N, 2)`` pixels (NaN where
     missing), ``qdot (n,)`` the commanded velocity after that observation
-    (zero on the last step), ``T_world_cam (4, 4)`` ground truth for
-    evaluation only, ``step_time_s``; ``nu`` (eq. 9) when requested.
+    (zero on the last step), ``step_time_s``; ``nu`` (eq. 9) when requested;
+    ``explorations``, the steps at which exploratory motions ran; ``path_t``,
+    the image-path parameter. Taught: ``q_start`` and ``q_desired``, the joint
+    angles read where the start and the goal were shown; the points of both
+    views; ``s_desired``; ``ids`` of the points.
     """
 
     status: str = "max_iterations"
     reason: str = ""
+    traceback: str = ""  # of a component_error
     iterations: int = 0  # control commands sent
+    exploratory_travel_rad: float = 0.0  # joint travel spent in exploratory motions, sum of |dq|
     q: list[np.ndarray] = field(default_factory=list)
     s: list[np.ndarray] = field(default_factory=list)
     error: list[np.ndarray] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
-    T_world_cam: list[np.ndarray] = field(default_factory=list)
     step_time_s: list[float] = field(default_factory=list)
     nu: list[float] = field(default_factory=list)
     explorations: list[int] = field(default_factory=list)
@@ -53,8 +70,7 @@ class RunRecord:
     q_desired: np.ndarray | None = None
     points_initial: np.ndarray | None = None
     points_desired: np.ndarray | None = None
-    T_world_cam_desired: np.ndarray | None = None
-    target_world: np.ndarray | None = None
+    ids: np.ndarray | None = None
     config: dict[str, Any] | None = None
 
     # ------------------------------------------------------------ metrics
@@ -66,32 +82,13 @@ class RunRecord:
     def final_feature_error(self) -> float:
         return float(np.linalg.norm(self.error[-1])) if self.error else float("nan")
 
-    def _final_pose_errors(self) -> tuple[float, float]:
-        from uvservo.math.transforms import pose_error
-
-        if not self.T_world_cam or self.T_world_cam_desired is None:
-            return float("nan"), float("nan")
-        return pose_error(self.T_world_cam[-1], self.T_world_cam_desired)
-
     @property
-    def final_position_error_m(self) -> float:
-        return self._final_pose_errors()[0]
-
-    @property
-    def final_rotation_error_deg(self) -> float:
-        return self._final_pose_errors()[1]
-
-    @property
-    def max_retreat_m(self) -> float:
-        """How far the camera centre got from the target centroid beyond the
-        larger of its start and goal distances (0 if never)."""
-        if not self.T_world_cam or self.target_world is None or self.T_world_cam_desired is None:
+    def final_image_error_px(self) -> float:
+        """Largest distance of a point from its desired position at the last step."""
+        if not self.points or self.points_desired is None:
             return float("nan")
-        c = self.target_world.mean(axis=0)
-        centres = np.array([T[:3, 3] for T in self.T_world_cam])
-        d = np.linalg.norm(centres - c, axis=1)
-        bound = max(d[0], float(np.linalg.norm(self.T_world_cam_desired[:3, 3] - c)))
-        return float(max(0.0, d.max() - bound))
+        d = np.linalg.norm(self.points[-1] - self.points_desired, axis=1)
+        return float(np.max(d)) if np.all(np.isfinite(d)) else float("nan")
 
     @property
     def points_left_image(self) -> bool:
@@ -109,41 +106,61 @@ class RunRecord:
             "reason": self.reason,
             "iterations": self.iterations,
             "final_feature_error": self.final_feature_error,
-            "final_position_error_m": self.final_position_error_m,
-            "final_rotation_error_deg": self.final_rotation_error_deg,
-            "max_retreat_m": self.max_retreat_m,
+            "final_image_error_px": self.final_image_error_px,
             "points_left_image": self.points_left_image,
             "mean_step_time_s": self.mean_step_time_s,
             "explorations": len(self.explorations),
+            "exploratory_travel_rad": self.exploratory_travel_rad,
         }
-        if self.nu:
-            out["final_jacobian_error_nu"] = float(self.nu[-1])
+        measured = [v for v in self.nu if np.isfinite(v)]
+        if measured:
+            out["final_jacobian_error_nu"] = float(measured[-1])
+        if self.traceback:
+            out["traceback"] = self.traceback
         from uvservo import __version__
 
         out["uvservo_version"] = __version__
         out["config"] = self.config
-        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
+        return _finite_or_none(out)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Per-step data stacked into arrays (step first)."""
+        """Per-step data stacked into arrays (step first), and the taught values."""
         out: dict[str, np.ndarray] = {}
-        for name in ("q", "s", "error", "points", "qdot", "T_world_cam", "step_time_s", "nu", "explorations", "path_t"):
+        for name in _PER_STEP:
             values = getattr(self, name)
             if values:
                 out[name] = np.asarray(values)
-        for name in ("s_desired", "q_start", "q_desired", "points_initial", "points_desired", "T_world_cam_desired", "target_world"):
+        for name in _TAUGHT:
             value = getattr(self, name)
             if value is not None:
                 out[name] = np.asarray(value)
         return out
 
     def save(self, directory: str | Path) -> Path:
-        """Write ``summary.json`` and ``record.npz`` into ``directory``."""
+        """Write ``summary.json`` and ``record.npz`` into ``directory``, each atomically."""
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        (d / "summary.json").write_text(json.dumps(self.summary(), indent=2, default=_json_default) + "\n")
-        np.savez_compressed(d / "record.npz", **self.arrays())
+        summary = json.dumps(self.summary(), indent=2, default=_json_default) + "\n"
+        write_atomic(d / "record.npz", lambda f: np.savez_compressed(f, **self.arrays()))
+        write_atomic(d / "summary.json", lambda f: f.write(summary.encode()))
         return d
+
+
+def write_atomic(path: Path, write) -> None:
+    """Write ``path`` through ``write(binary_file)`` into a temporary file, then rename it into place."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _finite_or_none(out: dict[str, Any]) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
 def _json_default(obj):

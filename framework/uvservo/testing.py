@@ -14,23 +14,30 @@ or, with one pytest id per (component, check)::
     def test_conformance(kind, component, check):
         check(kind, component)
 
-A check takes ``(kind, cls)``, builds the component from its default config
-and raises ``AssertionError`` naming what is wrong.
+A check takes ``(kind, component)`` and raises ``AssertionError`` naming
+what is wrong. ``component`` is a class (built from its default config), a
+``(class, params)`` pair, or an instance (rebuilt from its class and config
+for each check, so checks do not disturb one another). Simulated robots and
+cameras (:mod:`uvservo.sim`) get the checks of their simulation side too.
+When a component fails :func:`check_interface`, the other checks of it are
+skipped rather than failing again for the same reason.
 """
 
 from __future__ import annotations
 
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
-from pydantic import BaseModel
 
-from uvservo.config import ComponentConfig
-from uvservo.errors import ConfigError, JointLimitError, LostFeaturesError, ServoFault, UvservoError
-from uvservo.interfaces import INTERFACES, Component, ImagePoints, Observation, Scene
+from uvservo.config import check_config_model as _check_config_model
+from uvservo.config import validate_component_params
+from uvservo.errors import ConfigError, JointLimitError, LostFeaturesError, RegistryError, ServoFault, UvservoError
+from uvservo.interfaces import INTERFACES, Component, ImagePoints, Observation
+from uvservo.kinds import kind_of
 from uvservo.math.projection import intrinsic_matrix, project_points
 from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
 from uvservo.math.transforms import euler_xyz_deg, make_transform
+from uvservo.sim import Scene, SimulatedCamera, SimulatedRobot
 
 __all__ = [
     "check_component",
@@ -40,7 +47,31 @@ __all__ = [
     "synthetic_views",
 ]
 
-Check = Callable[[str, type], None]
+Check = Callable[[str, Any], None]
+
+
+class _Subject:
+    """A component under check: its class and the parameters to build it with."""
+
+    def __init__(self, component: Any):
+        if isinstance(component, _Subject):
+            self.cls, self.params = component.cls, component.params
+        elif isinstance(component, tuple) and len(component) == 2 and isinstance(component[0], type):
+            self.cls, self.params = component[0], dict(component[1])
+        elif isinstance(component, type):
+            self.cls, self.params = component, {}
+        elif isinstance(component, Component):
+            self.cls, self.params = type(component), component.config.model_dump()
+        else:
+            raise TypeError(f"expected a component class, a (class, params) pair or an instance, got {component!r}")
+        self.__name__ = self.cls.__name__
+
+    def build(self, **extra):
+        return self.cls(**{**self.params, **extra})
+
+
+def _subject(component) -> _Subject:
+    return component if isinstance(component, _Subject) else _Subject(component)
 
 
 def _fail(cls, msg: str):
@@ -48,41 +79,45 @@ def _fail(cls, msg: str):
 
 
 def _build(cls, **params):
-    return cls(**params)
+    return cls.build(**params) if isinstance(cls, _Subject) else cls(**params)
+
+
+def _class(cls) -> type:
+    return cls.cls if isinstance(cls, _Subject) else cls
 
 
 # ----------------------------------------------------------------- every kind
 
 
 def check_interface(kind: str, cls) -> None:
-    """The class implements the kind's interface completely."""
-    iface = INTERFACES[kind]
-    if not (isinstance(cls, type) and issubclass(cls, iface)):
-        _fail(cls, f"is not a subclass of uvservo.interfaces.{iface.__name__}")
-    abstract = getattr(cls, "__abstractmethods__", frozenset())
-    if abstract:
-        _fail(cls, f"does not implement {', '.join(sorted(abstract))}")
+    """The class implements the kind's interface completely, with the interface's signatures, and a valid Config.
+
+    The same checks the registry applies when it loads a plugin.
+    """
+    from uvservo.registry import check_component_class
+
+    try:
+        check_component_class(kind, _class(cls), f"'{cls.__name__}'")
+    except RegistryError as err:
+        _fail(cls, str(err))
 
 
 def check_config_model(kind: str, cls) -> None:
     """``Config`` is a frozen pydantic model that forbids unknown keys."""
-    cfg = getattr(cls, "Config", None)
-    if not (isinstance(cfg, type) and issubclass(cfg, BaseModel)):
-        _fail(cls, "has no pydantic Config model")
-    if cfg.model_config.get("extra") != "forbid":
-        _fail(cls, f"{cfg.__name__} must forbid unknown keys (extra='forbid')")
-    if not cfg.model_config.get("frozen"):
-        _fail(cls, f"{cfg.__name__} must be frozen")
-    if not issubclass(cfg, ComponentConfig):
-        _fail(cls, f"{cfg.__name__} should subclass uvservo.config.ComponentConfig")
+    try:
+        _check_config_model(getattr(_class(cls), "Config", None), cls.__name__)
+    except RegistryError as err:
+        _fail(cls, str(err))
 
 
 def check_default_construction(kind: str, cls) -> None:
     """The component builds from its default config and keeps it."""
     obj = _build(cls)
-    if not isinstance(getattr(obj, "config", None), cls.Config):
+    Config = _class(cls).Config
+    if not isinstance(getattr(obj, "config", None), Config):
         _fail(cls, "does not keep its validated config as .config")
-    if obj.config != cls.Config():
+    params = cls.params if isinstance(cls, _Subject) else {}
+    if obj.config != validate_component_params(_class(cls), params, cls.__name__):
         _fail(cls, "changed its config while constructing")
 
 
@@ -108,19 +143,25 @@ def _is_rigid(T) -> bool:
     return np.allclose(R.T @ R, np.eye(3), atol=1e-8) and np.isclose(np.linalg.det(R), 1.0, atol=1e-8) and np.allclose(T[3], [0, 0, 0, 1])
 
 
-def check_robot_state(kind: str, cls) -> None:
-    """Shapes of q and joint limits; the start lies within the limits; q is a copy."""
+def _robot_at_start(cls):
+    """The robot built from defaults, placed at its start when simulated; and its q."""
     robot = _build(cls)
+    if isinstance(robot, SimulatedRobot):
+        robot.reset(robot.q_start)
+    return robot, np.asarray(robot.q, float)
+
+
+def check_robot_state(kind: str, cls) -> None:
+    """Shapes of q and joint limits; q lies within the limits; q is a copy."""
+    robot, q0 = _robot_at_start(cls)
     n = robot.n_joints
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         _fail(cls, f"n_joints must be a positive int, got {n!r}")
     lim = np.asarray(robot.joint_limits)
     if lim.shape != (n, 2) or not np.all(lim[:, 0] < lim[:, 1]):
         _fail(cls, f"joint_limits must be (n, 2) with lower < upper, got {lim!r}")
-    q0 = np.asarray(robot.q_start)
     if q0.shape != (n,) or np.any(q0 < lim[:, 0]) or np.any(q0 > lim[:, 1]):
-        _fail(cls, f"q_start {q0} is not an (n,) vector inside the joint limits")
-    robot.reset(q0)
+        _fail(cls, f"q {q0} is not an (n,) vector inside the joint limits")
     q = robot.q
     q[...] += 1.0
     if not np.allclose(robot.q, q0):
@@ -129,9 +170,7 @@ def check_robot_state(kind: str, cls) -> None:
 
 def check_robot_velocity_integration(kind: str, cls) -> None:
     """``apply_velocity(qdot, dt)`` moves the joints by ``qdot * dt``; zero keeps them."""
-    robot = _build(cls)
-    q0 = np.asarray(robot.q_start, float)
-    robot.reset(q0)
+    robot, q0 = _robot_at_start(cls)
     n = robot.n_joints
     qdot = 0.02 * np.linspace(-1.0, 1.0, n) + 0.01
     robot.apply_velocity(qdot, 0.5)
@@ -146,10 +185,8 @@ def check_robot_velocity_integration(kind: str, cls) -> None:
 
 def check_robot_rejects_bad_command(kind: str, cls) -> None:
     """A NaN or mis-shaped command is a ValueError and does not move the robot."""
-    robot = _build(cls)
-    robot.reset(robot.q_start)
+    robot, q0 = _robot_at_start(cls)
     n = robot.n_joints
-    q0 = robot.q
     bad_nan = np.zeros(n)
     bad_nan[0] = np.nan
     for bad, what in ((bad_nan, "a NaN command"), (np.zeros(n + 1), f"a command of shape ({n + 1},)")):
@@ -165,10 +202,8 @@ def check_robot_rejects_bad_command(kind: str, cls) -> None:
 
 def check_robot_joint_limit(kind: str, cls) -> None:
     """A step past a joint limit raises JointLimitError without moving."""
-    robot = _build(cls)
-    robot.reset(robot.q_start)
+    robot, q0 = _robot_at_start(cls)
     lim = np.asarray(robot.joint_limits)
-    q0 = robot.q
     qdot = np.zeros(robot.n_joints)
     qdot[0] = (lim[0, 1] - q0[0]) + 0.1
     try:
@@ -181,11 +216,9 @@ def check_robot_joint_limit(kind: str, cls) -> None:
         _fail(cls, "moved although the command was refused")
 
 
-def check_robot_camera_pose_and_ik(kind: str, cls) -> None:
-    """The camera pose is a rigid transform that follows the joints; IK reaches it back."""
-    robot = _build(cls)
-    q0 = np.asarray(robot.q_start, float)
-    robot.reset(q0)
+def check_simulated_robot_pose_and_ik(kind: str, cls) -> None:
+    """A simulated robot: the camera pose is a rigid transform that follows the joints; IK reaches it back."""
+    robot, q0 = _robot_at_start(cls)
     T0 = robot.camera_pose()
     if not _is_rigid(T0):
         _fail(cls, f"camera_pose() is not a rigid transform: {T0}")
@@ -205,19 +238,48 @@ def check_robot_camera_pose_and_ik(kind: str, cls) -> None:
 # ----------------------------------------------------------------- cameras
 
 
-def check_camera_projection(kind: str, cls) -> None:
-    """Points ahead are seen with their ids; points behind are missing; pinhole rays hold."""
+class _FixedMount:
+    """A camera mount for checks: a fixed pose and a scene."""
+
+    def __init__(self, T_world_cam: np.ndarray, scene: Scene):
+        self.T_world_cam, self.scene = T_world_cam, scene
+
+    def camera_pose(self) -> np.ndarray:
+        return self.T_world_cam
+
+
+_CHECK_POINTS = np.array([[0.0, 0.0, 1.0], [0.05, -0.03, 1.2], [-0.04, 0.02, 0.9], [0.0, 0.0, -1.0]])
+_CHECK_IDS = np.array([7, 3, 5, 9])
+
+
+def check_camera_capture(kind: str, cls) -> None:
+    """``capture()`` returns an Observation of the camera's image size (a simulated camera attached to a scene)."""
     cam = _build(cls)
     w, h = cam.image_size
     if not (w > 0 and h > 0):
         _fail(cls, f"image_size must be positive, got {(w, h)}")
-    cam.reset(0)
-    pts = np.array([[0.0, 0.0, 1.0], [0.05, -0.03, 1.2], [-0.04, 0.02, 0.9], [0.0, 0.0, -1.0]])
-    obs = cam.observe(np.eye(4), Scene(pts, ids=np.array([7, 3, 5, 9])))
+    if isinstance(cam, SimulatedCamera):
+        cam.reseed(0)
+        cam.attach(_FixedMount(np.eye(4), Scene(_CHECK_POINTS, ids=_CHECK_IDS)))
+    obs = cam.capture()
     if not isinstance(obs, Observation):
-        _fail(cls, f"observe() must return an Observation, got {type(obs).__name__}")
+        _fail(cls, f"capture() must return an Observation, got {type(obs).__name__}")
     if obs.points is None and obs.image is None:
-        _fail(cls, "observe() returned neither points nor an image")
+        _fail(cls, "capture() returned neither points nor an image")
+    if obs.image is not None and np.asarray(obs.image).shape[:2] != (h, w):
+        _fail(cls, f"the image has shape {np.asarray(obs.image).shape}, expected (height, width) = {(h, w)}")
+    if obs.points is not None and (obs.ids is None or np.asarray(obs.points).shape != (len(obs.ids), 2)):
+        _fail(cls, f"points must be (N, 2) with N ids, got {np.asarray(obs.points).shape} and {obs.ids}")
+
+
+def check_camera_projection(kind: str, cls) -> None:
+    """A simulated camera: points ahead are seen with their ids; points behind are missing; pinhole rays hold."""
+    cam = _build(cls)
+    w, h = cam.image_size
+    cam.reseed(0)
+    obs = cam.render(np.eye(4), Scene(_CHECK_POINTS, ids=_CHECK_IDS))
+    if not isinstance(obs, Observation):
+        _fail(cls, f"render() must return an Observation, got {type(obs).__name__}")
     if obs.points is not None:
         P = np.asarray(obs.points)
         if P.shape != (4, 2) or obs.ids is None or list(obs.ids) != [7, 3, 5, 9]:
@@ -231,16 +293,16 @@ def check_camera_projection(kind: str, cls) -> None:
 
 
 def check_camera_deterministic(kind: str, cls) -> None:
-    """The same seed gives the same observation."""
+    """A simulated camera: the same seed gives the same observation."""
     cam = _build(cls)
     scene = Scene(np.array([[0.0, 0.0, 1.0], [0.05, -0.03, 1.2], [-0.04, 0.02, 0.9]]))
     out = []
     for _ in range(2):
-        cam.reset(123)
-        obs = cam.observe(np.eye(4), scene)
+        cam.reseed(123)
+        obs = cam.render(np.eye(4), scene)
         out.append(obs.points if obs.points is not None else obs.image)
     if not np.array_equal(np.asarray(out[0]), np.asarray(out[1]), equal_nan=True):
-        _fail(cls, "two observations after reset(seed=123) differ")
+        _fail(cls, "two observations after reseed(123) differ")
 
 
 # ----------------------------------------------------------------- extractors
@@ -473,9 +535,8 @@ _BY_KIND: dict[str, list[Check]] = {
         check_robot_velocity_integration,
         check_robot_rejects_bad_command,
         check_robot_joint_limit,
-        check_robot_camera_pose_and_ik,
     ],
-    "cameras": [check_camera_projection, check_camera_deterministic],
+    "cameras": [check_camera_capture],
     "feature_extractors": [check_extractor_output],
     "projective_features": [check_feature_goal, check_feature_continuity, check_feature_lost_points],
     "jacobian_estimators": [
@@ -491,17 +552,58 @@ _BY_KIND: dict[str, list[Check]] = {
 }
 
 
-def component_checks(kind: str) -> list[Check]:
-    """Every check that applies to components of ``kind``."""
-    if kind not in INTERFACES:
-        raise ValueError(f"Unknown component kind '{kind}'. Kinds: {', '.join(INTERFACES)}")
-    return _COMMON + _BY_KIND[kind]
+#: checks of what only simulated components do, by the simulation interface they implement
+_SIMULATED: list[tuple[type, list[Check]]] = [
+    (SimulatedRobot, [check_simulated_robot_pose_and_ik]),
+    (SimulatedCamera, [check_camera_projection, check_camera_deterministic]),
+]
 
 
-def check_component(kind: str, cls: type[Component]) -> None:
-    """Run every check of ``kind`` on ``cls``; the first failure raises AssertionError."""
-    for check in component_checks(kind):
-        check(kind, cls)
+def component_checks(kind: str, cls: Any = None) -> list[Check]:
+    """Every check that applies to components of ``kind`` (any spelling), and to ``cls`` when it is a simulated one."""
+    try:
+        kind = kind_of(kind).kind
+    except UvservoError as err:
+        raise ValueError(str(err)) from None
+    klass = _class(_subject(cls)) if cls is not None else None
+    extra = [c for base, checks in _SIMULATED if klass is not None and issubclass(klass, base) for c in checks]
+    return _COMMON + _BY_KIND[kind] + extra
+
+
+def check_component(kind: str, component: Any) -> None:
+    """Run every check of ``kind`` on ``component``; the first failure raises AssertionError.
+
+    ``component``: a class, a ``(class, params)`` pair, or an instance.
+    """
+    subject = _subject(component)
+    for check in component_checks(kind, subject):
+        check(kind, subject)
+
+
+_interface_failures: dict[tuple[str, type, str], str | None] = {}
+
+
+def _after_interface(check: Check) -> Check:
+    """``check``, skipped when the component failed :func:`check_interface` (reported once, by that check)."""
+
+    def run(kind: str, component) -> None:
+        import pytest
+
+        subject = _subject(component)
+        key = (kind, subject.cls, repr(sorted(subject.params.items())))
+        if key not in _interface_failures:
+            try:
+                check_interface(kind, subject)
+                _interface_failures[key] = None
+            except AssertionError as err:
+                _interface_failures[key] = str(err)
+        if _interface_failures[key] is not None:
+            pytest.skip(f"{subject.__name__} failed check_interface: {_interface_failures[key]}")
+        check(kind, subject)
+
+    run.__name__ = check.__name__
+    run.__doc__ = check.__doc__
+    return run
 
 
 def registered_components(registry=None) -> list[tuple[str, str, type[Component]]]:
@@ -523,8 +625,11 @@ def parametrize_with_checks(components: Iterable[tuple[str, type]] | None = None
     if components is None:
         components = [(kind, cls) for kind, _name, cls in registered_components()]
     params, ids = [], []
-    for kind, cls in components:
-        for check in component_checks(kind):
-            params.append((kind, cls, check))
-            ids.append(f"{kind}-{cls.__name__}-{check.__name__}")
+    for kind, component in components:
+        subject = _subject(component)
+        kind = kind_of(kind).kind
+        for check in component_checks(kind, subject):
+            wrapped = check if check is check_interface else _after_interface(check)
+            params.append((kind, subject, wrapped))
+            ids.append(f"{kind}-{subject.__name__}-{check.__name__}")
     return pytest.mark.parametrize("kind, component, check", params, ids=ids)

@@ -8,6 +8,7 @@ from pydantic import Field
 from uvservo.config import ComponentConfig
 from uvservo.interfaces import Camera
 from uvservo.math.projection import intrinsic_matrix
+from uvservo.sim import SimulatedCamera
 
 __all__ = ["PinholeModelConfig", "PinholeModelCamera"]
 
@@ -20,8 +21,11 @@ class PinholeModelConfig(ComponentConfig):
     min_depth_m: float = Field(1e-3, gt=0, description="points nearer than this (or behind) are not seen")
 
 
-class PinholeModelCamera(Camera):
-    """``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``, image size, and a generator seeded by :meth:`reset`."""
+class PinholeModelCamera(SimulatedCamera, Camera):
+    """``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``, image size, and a generator seeded by :meth:`reseed`.
+
+    A simulated camera: :meth:`capture` renders the scene of the world it is attached to.
+    """
 
     Config = PinholeModelConfig
 
@@ -37,5 +41,5 @@ class PinholeModelCamera(Camera):
     def image_size(self) -> tuple[int, int]:
         return (self.config.image_width_px, self.config.image_height_px)
 
-    def reset(self, seed: int | None = None) -> None:
+    def reseed(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)

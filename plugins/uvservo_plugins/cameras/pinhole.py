@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from uvservo.interfaces import Observation, Scene
+from uvservo.interfaces import Observation
+from uvservo.sim import Scene
 from uvservo.math.projection import project_points
 
 from ._model import PinholeModelCamera, PinholeModelConfig
@@ -21,12 +22,12 @@ class PinholeCamera(PinholeModelCamera):
     """Projects points with ``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``.
 
     Points outside the image or behind the camera are reported missing (NaN).
-    Noise is drawn from a generator seeded by :meth:`reset`.
+    Noise is drawn from a generator seeded by :meth:`reseed`.
     """
 
     Config = PinholeCameraConfig
 
-    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+    def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
         if c.noise_std_px > 0:

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from uvservo.interfaces import Observation, Scene
+from uvservo.interfaces import Observation
+from uvservo.sim import Scene
 
 from .._pybullet_world import world
 from ._model import PinholeModelCamera, PinholeModelConfig
@@ -65,7 +66,7 @@ class PybulletCamera(PinholeModelCamera):
         K[1, 2] += 0.5
         self._projection = opengl_projection(K, c.image_width_px, c.image_height_px, c.min_depth_m, c.far_m)
 
-    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+    def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
         w = self._world

@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from uvservo.interfaces import Observation, Scene
+from uvservo.interfaces import Observation
+from uvservo.sim import Scene
 from uvservo.math.projection import project_points
 
 from ._model import PinholeModelCamera, PinholeModelConfig
@@ -52,7 +53,7 @@ class RenderedCamera(PinholeModelCamera):
 
     Config = RenderedCameraConfig
 
-    def observe(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
+    def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "rendered")
         image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)

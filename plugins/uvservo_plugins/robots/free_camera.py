@@ -15,6 +15,7 @@ from uvservo.config import ComponentConfig
 from uvservo.errors import JointLimitError, UnreachableError
 from uvservo.interfaces import Robot
 from uvservo.math.transforms import make_transform
+from uvservo.sim import SimulatedRobot
 
 __all__ = ["FreeCameraRobot", "FreeCameraRobotConfig"]
 
@@ -28,7 +29,7 @@ def _pose(q: np.ndarray) -> np.ndarray:
     return make_transform(Rotation.from_rotvec(q[3:]).as_matrix(), q[:3])
 
 
-class FreeCameraRobot(Robot):
+class FreeCameraRobot(Robot, SimulatedRobot):
     """Six-DOF camera moved directly in its pose parameters."""
 
     Config = FreeCameraRobotConfig

@@ -23,6 +23,7 @@ from uvservo.math.kinematics import (
     inverse_kinematics,
 )
 from uvservo.math.transforms import euler_xyz_deg, make_transform
+from uvservo.sim import SimulatedRobot
 
 __all__ = ["Puma560RobotConfig", "Puma560Robot", "DEFAULT_Q_START_RAD"]
 
@@ -103,8 +104,11 @@ def _limits_rad(joint_limits_deg) -> np.ndarray:
     return np.radians(np.asarray(joint_limits_deg, dtype=float))
 
 
-class Puma560Robot(Robot):
+class Puma560Robot(Robot, SimulatedRobot):
     """Eye-in-hand PUMA 560, kinematic simulation.
+
+    A :class:`~uvservo.interfaces.Robot` (joint angles, velocity commands)
+    and a :class:`~uvservo.sim.SimulatedRobot` (camera pose, IK, placing).
 
     World frame = the DH base frame (origin on the shoulder, z up). Starts at
     ``config.q_start_rad``.
@@ -205,7 +209,7 @@ class Puma560Robot(Robot):
     # ------------------------------------------------------------ kinematics
 
     def camera_pose(self) -> np.ndarray:
-        """``(4, 4)`` true camera pose ``T_world_cam`` (harness ground truth only)."""
+        """``(4, 4)`` true camera pose ``T_world_cam`` (simulation ground truth)."""
         return forward_kinematics(self._dh, self._q, T_tool=self._T_flange_cam)
 
     def inverse_kinematics(self, T_world_cam: np.ndarray, q_seed: np.ndarray) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""Orthogonal exploratory motions through the robot's velocity interface (paper eq. 7-8)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from uvservo.config import RunConfig
+from uvservo.estimation.exploratory import exploratory_jacobian
+from uvservo.interfaces import Robot
+
+__all__ = ["Explorer"]
+
+
+class Explorer:
+    """Moves the robot for exploration and teaching views, and counts the joint travel.
+
+    Every motion is a velocity command over one control period ``run.dt_s``;
+    the robot is never teleported, so the same code runs on hardware.
+    """
+
+    def __init__(self, robot: Robot, run: RunConfig):
+        self.robot, self.run = robot, run
+        self.travel_rad = 0.0
+
+    def move_to(self, q_target: np.ndarray) -> None:
+        """Drive the joints to ``q_target (n,)`` in one control period."""
+        dq = np.asarray(q_target, dtype=float) - self.robot.q
+        if not dq.any():
+            return
+        dt = self.run.dt_s
+        self.robot.apply_velocity(dq / dt, dt)
+        self.travel_rad += float(np.abs(dq).sum())
+
+    def _deltas(self, q0: np.ndarray, delta: float) -> tuple[np.ndarray, bool]:
+        """Signed displacements (downward near an upper limit) and whether central differences fit."""
+        lower, upper = self.robot.joint_limits.T
+        deltas = np.where(q0 + delta < upper, delta, -delta)
+        central = self.run.exploration == "central" and bool(np.all((q0 - delta > lower) & (q0 + delta < upper)))
+        return deltas, central
+
+    def jacobian(
+        self,
+        measure: Callable[[], np.ndarray],
+        on_sample: Callable[[np.ndarray, np.ndarray], None] | None = None,
+        count: bool = True,
+    ) -> np.ndarray:
+        """``J (M, n)`` measured by one small motion per joint about the current q, and back.
+
+        ``measure()`` gives ``s (M,)`` where the robot stands (averaged over
+        ``run.exploration_frames``); ``on_sample(q, s)`` receives every sample
+        (e.g. an estimator's ``update``). ``count=False`` leaves the motion
+        out of :attr:`travel_rad` (evaluation-only measurements).
+        """
+        rc, robot = self.run, self.robot
+        frames = rc.exploration_frames
+
+        def averaged() -> np.ndarray:
+            if frames == 1:
+                return measure()
+            return np.mean([measure() for _ in range(frames)], axis=0)
+
+        travel = self.travel_rad
+        q0 = robot.q
+        s0 = averaged()
+        deltas, central = self._deltas(q0, rc.exploration_step_rad)
+
+        def at(q: np.ndarray) -> np.ndarray:
+            self.move_to(q)
+            s = averaged()
+            if on_sample is not None:
+                on_sample(robot.q, s)
+            return s
+
+        J = exploratory_jacobian(at, q0, deltas, central=central, s=None if central else s0)
+        self.move_to(q0)
+        if on_sample is not None:
+            on_sample(robot.q, s0)
+        if not count:
+            self.travel_rad = travel
+        return J
+
+    def views(self, capture: Callable[[], np.ndarray], baseline_rad: float) -> list[np.ndarray]:
+        """Views ``(N, 2)`` after moving each joint by ``baseline_rad`` from the current q, and back.
+
+        Views in which a point is missing are left out.
+        """
+        if baseline_rad <= 0:
+            return []
+        q0 = self.robot.q
+        deltas, _ = self._deltas(q0, baseline_rad)
+        views = []
+        for j in range(q0.size):
+            step = np.zeros(q0.size)
+            step[j] = deltas[j]
+            self.move_to(q0 + step)
+            pts = capture()
+            if np.all(np.isfinite(pts)):
+                views.append(pts)
+        self.move_to(q0)
+        return views

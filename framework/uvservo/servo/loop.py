@@ -1,0 +1,282 @@
+"""The servo loop: teach by showing, then close the loop on the features.
+
+It sees the six components alone, through the interfaces real hardware
+implements (joint angles in, velocities out, images in). Teaching happens
+wherever the robot stands: whoever brought it there (a simulator's IK, a
+person with a teach pendant) does not matter.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Callable, TypeVar
+
+import numpy as np
+
+from uvservo.config import RunConfig
+from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError, ServoFault, SingularJacobianError
+from uvservo.estimation.exploratory import jacobian_error
+from uvservo.interfaces import INTERFACES, Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
+from uvservo.record import ServoRecord
+
+from .exploration import Explorer
+from .progress import Progress
+from .schedule import goal_schedule
+from .sensing import Sensing
+from .stopping import StopRules
+
+__all__ = ["Servo", "Teaching", "guarded", "ROLES"]
+
+log = logging.getLogger("uvservo.servo")
+
+#: servo role -> interface
+ROLES: dict[str, type] = {
+    "robot": Robot,
+    "camera": Camera,
+    "extractor": FeatureExtractor,
+    "feature": ProjectiveFeature,
+    "estimator": JacobianEstimator,
+    "control": ControlLaw,
+}
+assert set(ROLES.values()) == set(INTERFACES.values())
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Teaching:
+    """What teaching by showing gives the loop.
+
+    ``q_start``, ``q_desired (n,)``: joint angles read where the start and the
+    goal were shown; ``points_initial``, ``points_desired (N, 2)`` and the
+    point ``ids (N,)``; ``s_desired (M,)``; ``J_desired (M, n)``, measured by
+    exploratory motions at the goal.
+    """
+
+    q_start: np.ndarray
+    q_desired: np.ndarray
+    points_initial: np.ndarray
+    points_desired: np.ndarray
+    ids: np.ndarray
+    s_desired: np.ndarray
+    J_desired: np.ndarray
+
+
+@dataclass(frozen=True)
+class StartView:
+    """The start as shown: joint angles and the initial view."""
+
+    q: np.ndarray
+    points: np.ndarray
+    ids: np.ndarray
+
+
+def guarded(record: ServoRecord, robot: Robot, fn: Callable[[], T], during: str | None = None) -> tuple[bool, T | None]:
+    """Run ``fn()``; on a fault, Ctrl-C or a component's unexpected error, stop the robot and record why.
+
+    Returns ``(True, value)`` on success and ``(False, None)`` when the run
+    ended; ``record.status`` then says why (``component_error`` with the
+    traceback for an unexpected exception). ``during`` names the phase in
+    the reason (e.g. ``"teaching"``).
+    """
+    prefix = f"{during}: " if during else ""
+    try:
+        return True, fn()
+    except ServoFault as fault:
+        record.status, record.reason = fault.status, f"{prefix}{fault}"
+    except KeyboardInterrupt:
+        record.status, record.reason = "interrupted", "interrupted by the user" + (f" while {during}" if during else "")
+    except Exception as err:  # a component's bug must not lose the record
+        record.status, record.reason = "component_error", f"{prefix}{type(err).__name__}: {err}"
+        record.traceback = traceback.format_exc()
+        log.error("component error%s", f" while {during}" if during else "", exc_info=True)
+    safe_stop(robot, record)
+    return False, None
+
+
+def safe_stop(robot: Robot, record: ServoRecord) -> None:
+    """Command zero velocity; a robot that fails to stop is recorded, not raised."""
+    try:
+        robot.stop()
+    except Exception as err:
+        record.reason += f"; stopping the robot failed: {type(err).__name__}: {err}"
+        log.error("robot.stop() failed", exc_info=True)
+
+
+class Servo:
+    """The loop over six components.
+
+    Parameters
+    ----------
+    robot, camera, extractor, feature, estimator, control : components
+        Instances of the six interfaces.
+    run : RunConfig, optional
+        Loop settings (iterations, tolerance, teaching, exploration, ...).
+
+    Use it as on hardware: stand the robot at the start and call
+    :meth:`teach_start`; bring it to the goal and call :meth:`teach_goal`;
+    bring it back and call :meth:`run`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        camera: Camera,
+        extractor: FeatureExtractor,
+        feature: ProjectiveFeature,
+        estimator: JacobianEstimator,
+        control: ControlLaw,
+        run: RunConfig | None = None,
+    ):
+        parts = dict(robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
+        for role, obj in parts.items():
+            if not isinstance(obj, ROLES[role]):
+                raise ConfigError(f"the servo's {role} must be a uvservo.interfaces.{ROLES[role].__name__}, got {type(obj).__name__}")
+        self.robot, self.camera, self.extractor = robot, camera, extractor
+        self.feature, self.estimator, self.control = feature, estimator, control
+        self.run_config = run or RunConfig()
+        self.sensing = Sensing(camera, extractor)
+        self.explorer = Explorer(robot, self.run_config)
+
+    # ------------------------------------------------------------ teaching
+    def teach_start(self) -> StartView:
+        """Take the initial view where the robot stands; starts a run (forgets earlier teaching)."""
+        self.sensing.reset()
+        self.control.reset()
+        self.explorer.travel_rad = 0.0
+        points = self.sensing.still_points(self.run_config.teach_frames)
+        _check_visible(points, self.sensing.ids, "initial")
+        return StartView(self.robot.q, points, self.sensing.ids)
+
+    def teach_goal(self, start: StartView) -> Teaching:
+        """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
+        rc = self.run_config
+        still = lambda: self.sensing.still_points(rc.teach_frames)  # noqa: E731
+        q_desired = self.robot.q
+        points_desired = still()
+        _check_visible(points_desired, self.sensing.ids, "desired")
+        auxiliary = self.explorer.views(still, rc.teach_baseline_rad)
+        s_desired = np.asarray(self.feature.start(start.points, points_desired, auxiliary), dtype=float)
+        J_desired = self.explorer.jacobian(lambda: self.feature.compute(start.points, self.sensing.points(), points_desired))
+        return Teaching(start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired)
+
+    # ------------------------------------------------------------ the loop
+    def run(
+        self,
+        teaching: Teaching,
+        record: ServoRecord | None = None,
+        on_step: Callable[[int], None] | None = None,
+    ) -> ServoRecord:
+        """Servo from where the robot stands to the taught goal.
+
+        ``on_step(k)`` is called once per observed step, after sensing (a
+        simulation records its ground truth there). Faults (lost points,
+        degenerate geometry, a singular Jacobian, a joint limit) stop the
+        robot with zero velocity and end the run with the matching status;
+        Ctrl-C ends it as ``interrupted``; any other exception of a component
+        as ``component_error``, with the traceback in the record and the log.
+        """
+        record = record if record is not None else ServoRecord()
+        record.q_start, record.q_desired = teaching.q_start, teaching.q_desired
+        record.points_initial, record.points_desired = teaching.points_initial, teaching.points_desired
+        record.ids, record.s_desired = teaching.ids, teaching.s_desired
+        progress = Progress.on_terminal(self.run_config.max_iterations, self.run_config.progress)
+        try:
+            if guarded(record, self.robot, lambda: self._loop(teaching, record, on_step, progress))[0]:
+                safe_stop(self.robot, record)
+        finally:
+            if progress:
+                progress.done()
+            _align_steps(record, self.robot.n_joints, self.run_config.record_reference_jacobian)
+            record.exploratory_travel_rad = self.explorer.travel_rad
+        return record
+
+    def _loop(self, teaching: Teaching, record: ServoRecord, on_step, progress) -> None:
+        rc, robot, feature, estimator, sensing = self.run_config, self.robot, self.feature, self.estimator, self.sensing
+        p_i, p_d, s_d, J_d = teaching.points_initial, teaching.points_desired, teaching.s_desired, teaching.J_desired
+        n = robot.n_joints
+        limits = robot.joint_limits
+        estimator.reset(n, s_d.shape[0])
+        stop = StopRules(rc)
+        previous = np.inf
+
+        def measure() -> np.ndarray:
+            return feature.compute(p_i, sensing.points(), p_d)
+
+        goal = goal_schedule(feature, p_i, p_d, s_d, rc)
+        for k in range(rc.max_iterations + 1):
+            t0 = time.perf_counter()
+            q = robot.q
+            points = sensing.points()
+            record.q.append(q)
+            record.points.append(points)
+            if on_step is not None:
+                on_step(k)
+            s = feature.compute(p_i, points, p_d)
+            if s.shape != s_d.shape or not np.isfinite(s).all():
+                raise DegenerateGeometryError(
+                    f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
+                )
+            e = s - s_d
+            record.s.append(s)
+            record.error.append(e)
+            enorm = math.sqrt(float(e @ e))
+            d = points - p_d
+            pixel_error = float(np.sqrt(np.einsum("ij,ij->i", d, d).max()))
+            if progress:
+                progress.show(k, enorm, pixel_error)
+            s_target = goal.advance(points, s)
+            record.path_t.append(goal.t)
+            ended = stop.check(k, enorm, pixel_error, goal.done)
+            if ended:
+                record.status, record.reason = ended
+                return
+            estimator.update(q, s)
+            grew = rc.explore_on_error_growth and k > 0 and enorm > previous
+            previous = enorm
+            if grew or estimator.needs_exploration(q):
+                J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
+                estimator.initialize(q, s, J_r)
+                record.explorations.append(k)
+            J = estimator.jacobian(q)
+            if rc.record_reference_jacobian:
+                record.nu.append(jacobian_error(self.explorer.jacobian(measure, count=False), J))
+            qdot = self.control.velocity(s, s_target, J, J_d)
+            if qdot.shape == (n,) and np.isfinite(qdot).all():
+                qdot = self.control.constrain(q, qdot, limits, rc.dt_s)
+            if qdot.shape != (n,) or not np.isfinite(qdot).all():
+                raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
+            robot.apply_velocity(qdot, rc.dt_s)
+            record.qdot.append(qdot)
+            record.iterations += 1
+            record.step_time_s.append(time.perf_counter() - t0)
+
+
+def _check_visible(points: np.ndarray, ids: np.ndarray, label: str) -> None:
+    lost = np.flatnonzero(~np.all(np.isfinite(points), axis=1))
+    if lost.size:
+        raise LostFeaturesError(f"target points {ids[lost].tolist()} are not visible in the {label} view")
+    if len(points) == 0:
+        raise LostFeaturesError(f"no target point was found in the {label} view")
+
+
+def _align_steps(record: ServoRecord, n: int, with_nu: bool) -> None:
+    """Pad the per-step lists to one entry per observed step.
+
+    The step that ended the run commanded zero velocity; a step that ended
+    before its features were computed has NaN features.
+    """
+    steps = len(record.q)
+    M = record.s_desired.shape[0] if record.s_desired is not None else 0
+    pads = [(record.s, lambda: np.full(M, np.nan)), (record.error, lambda: np.full(M, np.nan)),
+            (record.qdot, lambda: np.zeros(n)), (record.step_time_s, lambda: float("nan")),
+            (record.path_t, lambda: float("nan"))]
+    if with_nu:
+        pads.append((record.nu, lambda: float("nan")))
+    for values, fill in pads:
+        while len(values) < steps:
+            values.append(fill())

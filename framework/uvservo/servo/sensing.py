@@ -1,0 +1,40 @@
+"""Sensing: camera, extractor and the point order fixed at teaching."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uvservo.interfaces import Camera, FeatureExtractor
+
+__all__ = ["Sensing"]
+
+
+class Sensing:
+    """Image points ``(N, 2)`` of the camera's current view, in a fixed id order.
+
+    The order is that of the first view extracted after :meth:`reset` (the
+    initial view at teaching); later views are aligned to it, NaN rows where
+    a point is missing.
+    """
+
+    def __init__(self, camera: Camera, extractor: FeatureExtractor):
+        self.camera, self.extractor = camera, extractor
+        self.ids: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Start a run: forget the point order and the extractor's state."""
+        self.ids = None
+        self.extractor.reset()
+
+    def points(self) -> np.ndarray:
+        """Points of one capture, aligned to :attr:`ids`."""
+        found = self.extractor.extract(self.camera.capture())
+        if self.ids is None:
+            self.ids = np.array(found.ids, dtype=int)
+        return found.aligned(self.ids)
+
+    def still_points(self, frames: int) -> np.ndarray:
+        """Points averaged over ``frames`` captures taken standing still."""
+        if frames == 1:
+            return self.points()
+        return np.mean([self.points() for _ in range(frames)], axis=0)

@@ -1,0 +1,106 @@
+"""Evaluation of a simulated run against ground truth: pose errors, retreat, points in view."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uvservo.math.transforms import pose_error
+from uvservo.record import ServoRecord, _finite_or_none
+
+__all__ = ["GroundTruth", "RunRecord", "max_retreat"]
+
+
+@dataclass
+class GroundTruth:
+    """What the simulation knows and the loop never sees.
+
+    ``T_world_cam``: the true camera pose ``(4, 4)`` at every observed step;
+    ``T_world_cam_desired``: the goal pose; ``target_world (N, 3)``: the
+    target points, metres.
+    """
+
+    T_world_cam: list[np.ndarray] = field(default_factory=list)
+    T_world_cam_desired: np.ndarray | None = None
+    target_world: np.ndarray | None = None
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Ground-truth arrays, each key prefixed ``true_``."""
+        out = {}
+        if self.T_world_cam:
+            out["true_T_world_cam"] = np.asarray(self.T_world_cam)
+        for name in ("T_world_cam_desired", "target_world"):
+            value = getattr(self, name)
+            if value is not None:
+                out[f"true_{name}"] = np.asarray(value)
+        return out
+
+
+def max_retreat(T_world_cam: list[np.ndarray], T_world_cam_desired: np.ndarray, target_world: np.ndarray) -> float:
+    """How far the camera centre got from the target centroid beyond the larger of its start and goal distances (0 if never)."""
+    c = target_world.mean(axis=0)
+    d = np.linalg.norm(np.array([T[:3, 3] for T in T_world_cam]) - c, axis=1)
+    bound = max(d[0], float(np.linalg.norm(T_world_cam_desired[:3, 3] - c)))
+    return float(max(0.0, d.max() - bound))
+
+
+@dataclass
+class RunRecord(ServoRecord):
+    """A simulated run: the loop's record, and beside it the simulation's ground truth."""
+
+    truth: GroundTruth = field(default_factory=GroundTruth)
+
+    # ground truth, read through
+    @property
+    def T_world_cam(self) -> list[np.ndarray]:
+        return self.truth.T_world_cam
+
+    @property
+    def T_world_cam_desired(self) -> np.ndarray | None:
+        return self.truth.T_world_cam_desired
+
+    @property
+    def target_world(self) -> np.ndarray | None:
+        return self.truth.target_world
+
+    def _final_pose_errors(self) -> tuple[float, float]:
+        t = self.truth
+        if not t.T_world_cam or t.T_world_cam_desired is None:
+            return float("nan"), float("nan")
+        return pose_error(t.T_world_cam[-1], t.T_world_cam_desired)
+
+    @property
+    def final_position_error_m(self) -> float:
+        return self._final_pose_errors()[0]
+
+    @property
+    def final_rotation_error_deg(self) -> float:
+        return self._final_pose_errors()[1]
+
+    @property
+    def max_retreat_m(self) -> float:
+        t = self.truth
+        if not t.T_world_cam or t.target_world is None or t.T_world_cam_desired is None:
+            return float("nan")
+        return max_retreat(t.T_world_cam, t.T_world_cam_desired, t.target_world)
+
+    def summary(self) -> dict[str, Any]:
+        """The loop's summary and the simulation's evaluation (``final_*_error``, ``max_retreat_m``)."""
+        out = super().summary()
+        config = out.pop("config")
+        out.update(
+            _finite_or_none(
+                {
+                    "final_position_error_m": self.final_position_error_m,
+                    "final_rotation_error_deg": self.final_rotation_error_deg,
+                    "max_retreat_m": self.max_retreat_m,
+                }
+            )
+        )
+        out["config"] = config
+        return out
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {**super().arrays(), **self.truth.arrays()}
