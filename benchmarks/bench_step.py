@@ -33,7 +33,7 @@ def main(argv=None) -> None:
     record = pipe.run(config.scenario)
     loop_steps = np.array(record.step_time_s)
     explored = set(record.explorations)
-    plain = np.array([t for k, t in enumerate(loop_steps) if k not in explored])
+    plain = np.array([t for k, t in enumerate(loop_steps) if k not in explored and np.isfinite(t)])
     print(f"run: {record.status} in {record.iterations} iterations ({len(explored)} with exploratory motions)")
     print(f"control step, measured in the loop: median {np.median(plain) * 1e6:.0f} us over {len(plain)} steps without exploration")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import uvservo
 from uvservo import Pipeline, RunConfig
 
-_KINDS = {
+_KINDS = {  # pipeline role -> kind; any spelling works, the table name too
     "robot": "robots",
     "camera": "cameras",
     "extractor": "feature_extractors",

@@ -73,6 +73,12 @@ class ServoRecord:
     ids: np.ndarray | None = None
     config: dict[str, Any] | None = None
 
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(status={self.status!r}, iterations={self.iterations}, "
+            f"steps={len(self.q)}, explorations={len(self.explorations)}, reason={self.reason!r})"
+        )
+
     # ------------------------------------------------------------ metrics
     @property
     def converged(self) -> bool:

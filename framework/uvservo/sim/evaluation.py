@@ -46,7 +46,7 @@ def max_retreat(T_world_cam: list[np.ndarray], T_world_cam_desired: np.ndarray, 
     return float(max(0.0, d.max() - bound))
 
 
-@dataclass
+@dataclass(repr=False)
 class RunRecord(ServoRecord):
     """A simulated run: the loop's record, and beside it the simulation's ground truth."""
 
