@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import uvservo
 from uvservo.errors import ConfigError, JointLimitError, SingularJacobianError
-from uvservo.math.control import adaptive_gain, respect_joint_limits, saturate
+from uvservo.math.control import adaptive_gain, clamp_joint_limits, respect_joint_limits, saturate
 
 rng = np.random.default_rng(0)
 J = rng.normal(size=(12, 6))
@@ -94,3 +94,49 @@ def test_constrain_can_be_disabled():
     assert np.array_equal(law(joint_limit_margin_rad=None).constrain(q, qdot, limits, 1.0), qdot)
     with pytest.raises(JointLimitError):
         law().constrain(q, qdot, limits, 1.0)
+
+
+def test_clamping_holds_the_joint_at_its_margin_and_the_others_carry_the_motion():
+    limits = np.array([[-1.0, 1.0]] * 6)
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(12, 6))
+    q = np.zeros(6)
+    q[0] = 0.97
+    qdot = rng.normal(scale=0.05, size=6)
+    qdot[0] = 0.1  # would cross the 0.98 margin
+    out = clamp_joint_limits(q, qdot, limits, 1.0, 0.02, J)
+    assert q[0] + out[0] == pytest.approx(0.98)
+    # the feature change is the commanded one: 12 features, 5 free joints cannot do it exactly, but the best
+    residual, unconstrained = J @ out - J @ qdot, J @ qdot
+    best = np.linalg.lstsq(J[:, 1:], unconstrained - J[:, 0] * out[0], rcond=None)[0]
+    np.testing.assert_allclose(out[1:], best, atol=1e-10)
+    assert np.linalg.norm(residual) < np.linalg.norm(unconstrained)
+    # within the limits nothing changes
+    assert np.array_equal(clamp_joint_limits(np.zeros(6), qdot, limits, 1.0, 0.02, J), qdot)
+
+
+def test_clamping_stops_when_the_limit_blocks_the_way():
+    limits = np.array([[-1.0, 1.0]] * 2)
+    J = np.eye(2)  # each joint drives its own feature: the other joint cannot make up for the held one
+    with pytest.raises(JointLimitError, match=r"joint 1 .* upper limit.* 0\.0 % of the commanded progress"):
+        clamp_joint_limits(np.array([0.98, 0.0]), np.array([1.0, 0.0]), limits, 1.0, 0.02, J)
+
+
+def test_the_law_clamps_by_default_and_scales_on_request():
+    limits = np.array([[-1.0, 1.0]] * 6)
+    rng = np.random.default_rng(4)
+    J = rng.normal(size=(12, 6))
+    s, s_d = J @ rng.normal(scale=0.05, size=6), np.zeros(12)
+    for mode in ("clamp", "scale"):
+        c = law(joint_limit_mode=mode, beta=0.0, gain=1.0, max_joint_speed_rad_s=10.0, joint_limit_margin_rad=0.02)
+        qdot = c.velocity(s, s_d, J, None)
+        j = int(np.argmax(np.abs(qdot)))
+        q = np.zeros(6)
+        q[j] = np.sign(qdot[j]) * (0.98 - 0.5 * abs(qdot[j]))  # half its step from the margin
+        out = c.constrain(q, qdot, limits, 1.0)
+        assert q[j] + out[j] == pytest.approx(np.sign(qdot[j]) * 0.98)
+        ratios = np.delete(out / qdot, j)
+        if mode == "clamp":
+            assert np.ptp(ratios) > 1e-3  # the others re-solved, not one scale
+        else:
+            np.testing.assert_allclose(ratios, 0.5)  # one scale for all

@@ -166,8 +166,19 @@ def test_record_arrays_and_summary_roundtrip(tmp_path):
     assert data["q"].shape == (K, 6)
     assert data["points"].shape == (K, 6, 2)
     assert data["true_T_world_cam"].shape == (K, 4, 4)
-    for key in ("q", "points", "qdot", "s", "error", "step_time_s", "path_t"):
+    for key in ("t_s", "q", "points", "qdot", "s", "s_goal", "error", "step_time_s", "path_t"):
         assert data[key].shape[0] == K, key
+    np.testing.assert_allclose(data["t_s"], np.arange(K) * 1.0)
+    np.testing.assert_allclose(data["s_goal"][:-1], np.broadcast_to(rec.s_desired, data["s_goal"][:-1].shape))
+    assert "J" not in np.load(tmp_path / "record.npz")  # only with run.record_jacobian
+
+
+def test_the_jacobian_used_at_each_step_can_be_recorded():
+    rec = make_pipeline(run=RunConfig(progress=False, max_iterations=300, record_jacobian=True)).run(B)
+    assert rec.status == "converged"
+    J = np.asarray(rec.J)
+    assert J.shape == (len(rec.q), len(rec.s_desired), 6)
+    assert np.all(np.isfinite(J[:-1])) and np.all(np.isnan(J[-1]))
     assert data["qdot"].shape == (K, 6)
     assert data["error"].shape == data["s"].shape
 

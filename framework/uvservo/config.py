@@ -130,6 +130,7 @@ class RunConfig(BaseModel):
     path_gate_px: float = Field(
         20.0, gt=0, description="the next intermediate goal is set once every point is this close to the current one"
     )
+    record_jacobian: bool = Field(False, description="keep the Jacobian used at every step in the record (J)")
     record_reference_jacobian: bool = Field(
         False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
     )

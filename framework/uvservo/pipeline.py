@@ -92,17 +92,18 @@ class Pipeline:
         """The servo loop over the six components: what runs on hardware."""
         return Servo(self.robot, self.camera, self.extractor, self.feature, self.estimator, self.control, self.run_config)
 
-    def run(self, scenario: ScenarioConfig | None = None, scene: "Scene | None" = None) -> "RunRecord":
+    def run(self, scenario: ScenarioConfig | None = None, scene: "Scene | None" = None, observers=()) -> "RunRecord":
         """Servo in simulation from the robot's start to the goal of ``scenario`` (default: the pipeline's).
 
         Needs a simulated robot and camera (:mod:`uvservo.sim`). Faults stop
         the robot with zero velocity and end the run with the matching
-        status; see :func:`uvservo.sim.simulate`.
+        status; ``observers`` are called at every step. See
+        :func:`uvservo.sim.simulate`.
         """
         from uvservo.sim import simulate
 
         scenario = scenario or self.scenario
-        return simulate(self.servo(), scenario, scene, config=self.resolved_config(scenario))
+        return simulate(self.servo(), scenario, scene, config=self.resolved_config(scenario), observers=observers)
 
 
 def _registered_names(parts: dict[str, Any]) -> dict[str, str]:

@@ -32,7 +32,9 @@ STATUSES = (
 )
 
 #: per-step lists, one entry per observed step
-_PER_STEP = ("q", "s", "error", "points", "qdot", "step_time_s", "nu", "explorations", "path_t")
+_PER_STEP = ("t_s", "q", "s", "s_goal", "error", "points", "qdot", "J", "step_time_s", "nu", "path_t")
+#: event lists: the steps at which something happened
+_EVENTS = ("explorations",)
 #: values fixed at teaching
 _TAUGHT = ("s_desired", "q_start", "q_desired", "points_initial", "points_desired", "ids")
 
@@ -41,12 +43,16 @@ _TAUGHT = ("s_desired", "q_start", "q_desired", "points_initial", "points_desire
 class ServoRecord:
     """What a servo run did, as the loop saw it.
 
-    Per-step lists (one entry per observed step ``k``): ``q (n,)``, ``s (M,)``,
-    ``error = s - s_desired (M,)``, ``points (N, 2)`` pixels (NaN where
-    missing), ``qdot (n,)`` the commanded velocity after that observation
-    (zero on the last step), ``step_time_s``; ``nu`` (eq. 9) when requested;
-    ``explorations``, the steps at which exploratory motions ran; ``path_t``,
-    the image-path parameter. Taught: ``q_start`` and ``q_desired``, the joint
+    Per-step lists (one entry per observed step ``k``, all of equal length):
+    ``t_s``, the loop time ``k dt``; ``q (n,)``; ``s (M,)``; ``s_goal (M,)``,
+    the goal of that step (``s_desired``, or an intermediate goal of the
+    path); ``error = s - s_desired (M,)``; ``points (N, 2)`` pixels (NaN where
+    missing); ``qdot (n,)`` the commanded velocity after that observation
+    (zero on the last step); ``J (M, n)`` the Jacobian used, when
+    ``run.record_jacobian``; ``step_time_s``; ``nu`` (eq. 9) when
+    ``run.record_reference_jacobian``; ``path_t``, the image-path parameter.
+    Values a step did not reach are NaN. Events: ``explorations``, the steps
+    at which exploratory motions ran. Taught: ``q_start`` and ``q_desired``, the joint
     angles read where the start and the goal were shown; the points of both
     views; ``s_desired``; ``ids`` of the points.
     """
@@ -56,11 +62,14 @@ class ServoRecord:
     traceback: str = ""  # of a component_error
     iterations: int = 0  # control commands sent
     exploratory_travel_rad: float = 0.0  # joint travel spent in exploratory motions, sum of |dq|
+    t_s: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     s: list[np.ndarray] = field(default_factory=list)
+    s_goal: list[np.ndarray] = field(default_factory=list)
     error: list[np.ndarray] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
+    J: list[np.ndarray] = field(default_factory=list)
     step_time_s: list[float] = field(default_factory=list)
     nu: list[float] = field(default_factory=list)
     explorations: list[int] = field(default_factory=list)
@@ -132,7 +141,7 @@ class ServoRecord:
     def arrays(self) -> dict[str, np.ndarray]:
         """Per-step data stacked into arrays (step first), and the taught values."""
         out: dict[str, np.ndarray] = {}
-        for name in _PER_STEP:
+        for name in _PER_STEP + _EVENTS:
             values = getattr(self, name)
             if values:
                 out[name] = np.asarray(values)

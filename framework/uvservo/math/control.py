@@ -7,7 +7,7 @@ from scipy.linalg import lapack
 
 from uvservo.errors import SingularJacobianError
 
-__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate", "respect_joint_limits"]
+__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate", "respect_joint_limits", "clamp_joint_limits"]
 
 
 def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max_condition: float = 1e10) -> np.ndarray:
@@ -81,3 +81,65 @@ def respect_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt
             )
         scale = min(scale, room / vj)
     return qdot * scale if scale < 1.0 else qdot
+
+
+def clamp_joint_limits(
+    q: np.ndarray,
+    qdot: np.ndarray,
+    limits: np.ndarray,
+    dt: float,
+    margin: float,
+    J: np.ndarray,
+    damping: float = 0.0,
+    max_condition: float = 1e10,
+    min_progress: float = 0.05,
+    max_speed: float | None = None,
+) -> np.ndarray:
+    """Keep ``q + qdot dt`` ``margin`` inside ``limits (n, 2)`` by clamping joints, not by stopping them all.
+
+    A joint whose step would cross its margin moves only up to it; the other
+    joints are re-solved, through ``J (M, n)``, for the feature change
+    ``J qdot`` that the unconstrained command asked for (joint clamping, as in
+    Raunhardt and Boulic's clamping loop). Raises JointLimitError when what
+    is left achieves less than ``min_progress`` of that change along it (the
+    limit blocks the way to the goal). Re-solved joints are scaled down to
+    ``max_speed`` (rad/s) when given.
+    """
+    from uvservo.errors import JointLimitError, SingularJacobianError
+
+    lo = limits[:, 0] + margin - q
+    hi = limits[:, 1] - margin - q
+    step = qdot * dt
+    if np.all((step <= np.maximum(hi, 0.0)) & (step >= np.minimum(lo, 0.0))):
+        return qdot
+    wanted = J @ qdot
+    free = np.ones(q.size, dtype=bool)
+    for _ in range(q.size):
+        out = free & ((step > np.maximum(hi, 0.0)) | (step < np.minimum(lo, 0.0)))
+        if not out.any():
+            break
+        step[out] = np.clip(step[out], np.minimum(lo[out], 0.0), np.maximum(hi[out], 0.0))
+        free &= ~out
+        if not free.any():
+            break
+        residual = wanted * dt - J[:, ~free] @ step[~free]
+        try:
+            step[free] = pseudo_inverse_solve(J[:, free], residual, damping, max_condition)
+        except SingularJacobianError:
+            step[free] = 0.0
+        peak = float(np.abs(step[free]).max()) / dt if dt > 0 else 0.0
+        if max_speed is not None and peak > max_speed:
+            step[free] *= max_speed / peak
+    ok = (step <= np.maximum(hi, 0.0) + 1e-15) & (step >= np.minimum(lo, 0.0) - 1e-15)
+    step[~ok] = 0.0
+    qdot_new = step / dt
+    w2 = float(wanted @ wanted)
+    progress = float(wanted @ (J @ qdot_new)) / w2 if w2 > 0 else 1.0
+    if progress < min_progress:
+        j = int(np.flatnonzero(~free)[0]) if (~free).any() else 0
+        side = "upper" if qdot[j] > 0 else "lower"
+        raise JointLimitError(
+            f"joint {j + 1} is at {np.degrees(q[j]):.2f} deg, within {np.degrees(margin):.2f} deg of its {side} limit, "
+            f"and with it held there the other joints make {100 * max(progress, 0.0):.1f} % of the commanded progress"
+        )
+    return qdot_new

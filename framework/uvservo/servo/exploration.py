@@ -33,11 +33,11 @@ class Explorer:
         self.robot.apply_velocity(dq / dt, dt)
         self.travel_rad += float(np.abs(dq).sum())
 
-    def _deltas(self, q0: np.ndarray, delta: float) -> tuple[np.ndarray, bool]:
-        """Signed displacements (downward near an upper limit) and whether central differences fit."""
+    def _deltas(self, q0: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+        """Signed displacements (downward near an upper limit) and, per joint, whether central differences fit."""
         lower, upper = self.robot.joint_limits.T
         deltas = np.where(q0 + delta < upper, delta, -delta)
-        central = self.run.exploration == "central" and bool(np.all((q0 - delta > lower) & (q0 + delta < upper)))
+        central = (self.run.exploration == "central") & (q0 - delta > lower) & (q0 + delta < upper)
         return deltas, central
 
     def jacobian(
@@ -73,7 +73,20 @@ class Explorer:
                 on_sample(robot.q, s)
             return s
 
-        J = exploratory_jacobian(at, q0, deltas, central=central, s=None if central else s0)
+        # joints next to a limit explore to one side only (forward differences)
+        J = np.empty((s0.shape[0], q0.size))
+        for use_central in (True, False):
+            joints = np.flatnonzero(central == use_central)
+            if joints.size:
+
+                def at_joints(x: np.ndarray, joints=joints) -> np.ndarray:
+                    q = q0.copy()
+                    q[joints] = x
+                    return at(q)
+
+                J[:, joints] = exploratory_jacobian(
+                    at_joints, q0[joints], deltas[joints], central=use_central, s=None if use_central else s0
+                )
         self.move_to(q0)
         if on_sample is not None:
             on_sample(robot.q, s0)

@@ -191,7 +191,7 @@ class Servo:
         finally:
             if progress:
                 progress.done()
-            _align_steps(record, self.robot.n_joints, self.run_config.record_reference_jacobian)
+            _align_steps(record, self.robot.n_joints, self.run_config)
             record.exploratory_travel_rad = self.explorer.travel_rad
         return record
 
@@ -212,6 +212,7 @@ class Servo:
             t0 = time.perf_counter()
             q = robot.q
             points = sensing.points()
+            record.t_s.append(k * rc.dt_s)
             record.q.append(q)
             record.points.append(points)
             if on_step is not None:
@@ -230,6 +231,7 @@ class Servo:
             if progress:
                 progress.show(k, enorm, pixel_error)
             s_target = goal.advance(points, s)
+            record.s_goal.append(s_target)
             record.path_t.append(goal.t)
             ended = stop.check(k, enorm, pixel_error, goal.done)
             if ended:
@@ -243,6 +245,8 @@ class Servo:
                 estimator.initialize(q, s, J_r)
                 record.explorations.append(k)
             J = estimator.jacobian(q)
+            if rc.record_jacobian:
+                record.J.append(J)
             if rc.record_reference_jacobian:
                 record.nu.append(jacobian_error(self.explorer.jacobian(measure, count=False), J))
             qdot = self.control.velocity(s, s_target, J, J_d)
@@ -264,19 +268,23 @@ def _check_visible(points: np.ndarray, ids: np.ndarray, label: str) -> None:
         raise LostFeaturesError(f"no target point was found in the {label} view")
 
 
-def _align_steps(record: ServoRecord, n: int, with_nu: bool) -> None:
+def _align_steps(record: ServoRecord, n: int, rc: RunConfig) -> None:
     """Pad the per-step lists to one entry per observed step.
 
-    The step that ended the run commanded zero velocity; a step that ended
-    before its features were computed has NaN features.
+    The step that ended the run commanded zero velocity; values a step did
+    not reach (features when it ended before computing them, the Jacobian and
+    nu of the last step) are NaN.
     """
     steps = len(record.q)
     M = record.s_desired.shape[0] if record.s_desired is not None else 0
-    pads = [(record.s, lambda: np.full(M, np.nan)), (record.error, lambda: np.full(M, np.nan)),
-            (record.qdot, lambda: np.zeros(n)), (record.step_time_s, lambda: float("nan")),
-            (record.path_t, lambda: float("nan"))]
-    if with_nu:
-        pads.append((record.nu, lambda: float("nan")))
+    nan = float("nan")
+    pads = [(record.s, lambda: np.full(M, nan)), (record.s_goal, lambda: np.full(M, nan)),
+            (record.error, lambda: np.full(M, nan)), (record.qdot, lambda: np.zeros(n)),
+            (record.step_time_s, lambda: nan), (record.path_t, lambda: nan)]
+    if rc.record_jacobian:
+        pads.append((record.J, lambda: np.full((M, n), nan)))
+    if rc.record_reference_jacobian:
+        pads.append((record.nu, lambda: nan))
     for values, fill in pads:
         while len(values) < steps:
             values.append(fill())

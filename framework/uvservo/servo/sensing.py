@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvservo.interfaces import Camera, FeatureExtractor
+from uvservo.interfaces import Camera, FeatureExtractor, ImagePoints, Observation
 
 __all__ = ["Sensing"]
 
@@ -20,6 +20,9 @@ class Sensing:
     def __init__(self, camera: Camera, extractor: FeatureExtractor):
         self.camera, self.extractor = camera, extractor
         self.ids: np.ndarray | None = None
+        #: the last observation captured and what was extracted from it (for images saved beside the run)
+        self.last_observation: Observation | None = None
+        self.last_extracted: ImagePoints | None = None
 
     def reset(self) -> None:
         """Start a run: forget the point order and the extractor's state."""
@@ -28,7 +31,8 @@ class Sensing:
 
     def points(self) -> np.ndarray:
         """Points of one capture, aligned to :attr:`ids`."""
-        found = self.extractor.extract(self.camera.capture())
+        self.last_observation = observation = self.camera.capture()
+        self.last_extracted = found = self.extractor.extract(observation)
         if self.ids is None:
             self.ids = np.array(found.ids, dtype=int)
         return found.aligned(self.ids)

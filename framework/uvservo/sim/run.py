@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable, Sequence
 
 from uvservo.config import ScenarioConfig
 from uvservo.servo import Servo, Teaching, guarded
@@ -19,6 +19,7 @@ def simulate(
     scenario: ScenarioConfig | None = None,
     scene: Scene | None = None,
     config: dict[str, Any] | None = None,
+    observers: Sequence[Callable[[int, Servo, World, RunRecord], None]] = (),
 ) -> RunRecord:
     """Run ``servo`` in simulation on ``scenario`` and evaluate it against ground truth.
 
@@ -28,7 +29,10 @@ def simulate(
     at the start. The loop then servos on its own; the world records the true
     camera pose at every step beside the loop's record.
 
-    ``config`` is the resolved configuration written into the record.
+    ``config`` is the resolved configuration written into the record;
+    ``observers`` are called as ``observer(k, servo, world, record)`` at every
+    observed step, after the ground truth is recorded (to save images, say:
+    ``servo.sensing.last_observation`` is what the camera gave).
     """
     scenario = scenario or ScenarioConfig()
     robot = servo.robot
@@ -54,4 +58,9 @@ def simulate(
     ok, teaching = guarded(record, robot, teach, "teaching")
     if not ok:
         return record
-    return servo.run(teaching, record, on_step=lambda k: truth.T_world_cam.append(world.camera_pose()))
+    def on_step(k: int) -> None:
+        truth.T_world_cam.append(world.camera_pose())
+        for observer in observers:
+            observer(k, servo, world, record)
+
+    return servo.run(teaching, record, on_step=on_step)

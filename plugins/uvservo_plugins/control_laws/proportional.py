@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+from typing import Literal
+
 from pydantic import Field, model_validator
 
 from uvservo.config import ComponentConfig
 from uvservo.errors import SingularJacobianError
 from uvservo.interfaces import ControlLaw
-from uvservo.math.control import adaptive_gain, pseudo_inverse_solve, respect_joint_limits, saturate
+from uvservo.math.control import adaptive_gain, clamp_joint_limits, pseudo_inverse_solve, respect_joint_limits, saturate
 
 __all__ = ["ProportionalControlLaw", "ProportionalControlLawConfig"]
 
@@ -24,6 +26,13 @@ class ProportionalControlLawConfig(ComponentConfig):
         0.005,
         ge=0,
         description="commands are scaled so that no joint comes closer than this to a limit; None: leave it to the robot",
+    )
+    joint_limit_mode: Literal["clamp", "scale"] = Field(
+        "clamp",
+        description=(
+            "near the margin: 'clamp' holds the joints that would cross it and re-solves the others for the same "
+            "feature change; 'scale' shrinks the whole command"
+        ),
     )
     adaptive: bool = Field(False, description="ViSP's adaptive gain")
     gain_at_infinity: float = Field(0.05, gt=0)
@@ -64,10 +73,22 @@ class ProportionalControlLaw(ControlLaw):
         lam = adaptive_gain(float(np.max(np.abs(e))), c.gain, c.gain_at_infinity, c.slope_at_zero) if c.adaptive else c.gain
         damping = c.damping if c.pseudo_inverse == "damped" else 0.0
         qdot = -lam * pseudo_inverse_solve(J_beta, e, damping, c.max_condition)
+        self._J_beta = J_beta
         return saturate(qdot, c.max_joint_speed_rad_s)
 
     def constrain(self, q, qdot, joint_limits, dt):
-        margin = self.config.joint_limit_margin_rad
+        c = self.config
+        margin = c.joint_limit_margin_rad
         if margin is None:
             return qdot
-        return respect_joint_limits(np.asarray(q, float), np.asarray(qdot, float), np.asarray(joint_limits, float), dt, margin)
+        q, qdot, joint_limits = np.asarray(q, float), np.asarray(qdot, float), np.asarray(joint_limits, float)
+        J_beta = getattr(self, "_J_beta", None)
+        if c.joint_limit_mode == "clamp" and J_beta is not None and J_beta.shape[1] == qdot.size:
+            damping = c.damping if c.pseudo_inverse == "damped" else 0.0
+            return clamp_joint_limits(
+                q, qdot, joint_limits, dt, margin, J_beta, damping, c.max_condition, max_speed=c.max_joint_speed_rad_s
+            )
+        return respect_joint_limits(q, qdot, joint_limits, dt, margin)
+
+    def reset(self):
+        self._J_beta = None
