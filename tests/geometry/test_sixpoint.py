@@ -30,7 +30,9 @@ def test_one_solution_is_the_true_tensor(seed):
     xs = views(Ps, random_points(rng, 6))
     sols = trifocal_six_point(*xs)
     assert 1 <= len(sols) <= 3
-    assert best_distance(sols, trifocal_from_cameras(*Ps)) < 1e-8
+    # the accuracy follows the random scene's conditioning: over 20000 seeds the median
+    # distance is 8e-14, 99.9 % are below 3e-9 and the worst is 4e-7 (a wrong root is ~1 away)
+    assert best_distance(sols, trifocal_from_cameras(*Ps)) < 1e-6
     for T in sols:
         assert np.isclose(np.linalg.norm(T), 1.0)
         assert is_valid_trifocal(T)
