@@ -5,6 +5,7 @@ import pytest
 from geometry_helpers import path_views, random_points, views
 
 from uvservo.errors import DegenerateGeometryError
+from uvservo.estimation import rls_update
 from uvservo.geometry import (
     fundamental_eight_point,
     fundamental_epipoles,
@@ -18,6 +19,7 @@ from uvservo.geometry import (
     transfer_points,
     triangulate_points,
     trifocal_algebraic,
+    trifocal_epipoles,
     trifocal_from_cameras,
     trifocal_from_fundamental,
     trifocal_linear,
@@ -220,3 +222,16 @@ def test_resection_bad():
     Xp[:, 2] = 1.0  # coplanar
     with pytest.raises(DegenerateGeometryError, match="coplanar"):
         resect_camera(Xp[:6], views(CAMS, Xp)[1][:6])
+
+
+def test_a_bad_matrix_gets_the_same_message_in_geometry_and_estimation():
+    # one check underneath: geometry raises DegenerateGeometryError, estimation ValueError (its base)
+    with pytest.raises(DegenerateGeometryError, match=r"^T must have shape \(3, 3, 3\), got \(3, 9\)$"):
+        trifocal_epipoles(np.ones((3, 9)))
+    with pytest.raises(ValueError, match=r"^rls_update: P must have shape \(2, 2\), got \(3, 3\)$") as err:
+        rls_update(np.ones((2, 2)), np.eye(3), np.ones(2), np.ones(2), 0.9)
+    assert type(err.value) is ValueError
+    with pytest.raises(DegenerateGeometryError, match=r"^T must be finite; it contains NaN or inf entries$"):
+        trifocal_epipoles(np.full((3, 3, 3), np.nan))
+    with pytest.raises(ValueError, match=r"^rls_update: P must be finite; it contains NaN or inf entries$"):
+        rls_update(np.ones((2, 2)), np.full((2, 2), np.inf), np.ones(2), np.ones(2), 0.9)

@@ -2,6 +2,8 @@
 
 Every check raises ``ValueError`` naming the argument, the expected shape
 and the shape that came (``SingularJacobianError`` for an unusable seed).
+:func:`as_matrix` is :func:`uvservo.math.checks.as_matrix`, the check the
+geometry functions use too.
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from uvservo.errors import SingularJacobianError
+from uvservo.math.checks import as_matrix
 
 __all__ = ["as_vector", "as_matrix", "as_sample_rows", "check_sizes", "check_seed_jacobian"]
 
@@ -22,18 +25,6 @@ def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) 
     if finite and not np.isfinite(arr).all():
         prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must be finite, got {arr}")
-    return arr
-
-
-def as_matrix(x, shape: tuple[int, int], name: str, where: str = "", *, finite: bool = True) -> np.ndarray:
-    """``x`` as a float array of ``shape``, or ValueError naming expected vs got."""
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != tuple(shape):
-        prefix = f"{where}: " if where else ""
-        raise ValueError(f"{prefix}{name} must have shape {tuple(shape)}, got {arr.shape}")
-    if finite and not np.isfinite(arr).all():
-        prefix = f"{where}: " if where else ""
-        raise ValueError(f"{prefix}{name} must be finite")
     return arr
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from uvservo.errors import DegenerateGeometryError
+from uvservo.math import checks
 
 __all__: list[str] = []
 
@@ -82,15 +83,11 @@ def check_not_collinear(pts: np.ndarray, names) -> None:
 
 
 def as_matrix(m, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """Return ``m`` as a finite float array of the given shape."""
-    a = np.asarray(m, dtype=float)
-    if a.shape != shape:
-        raise DegenerateGeometryError(f"{name} must have shape {shape}; got shape {a.shape}.")
-    if not np.isfinite(a).all():
-        raise DegenerateGeometryError(f"{name} contains NaN or inf entries.")
-    if not np.any(a):
-        raise DegenerateGeometryError(f"{name} is all zeros; a non-zero {shape} array was expected.")
-    return a
+    """Return ``m`` as a finite, not all-zero float array of the given shape.
+
+    :func:`uvservo.math.checks.as_matrix` raising ``DegenerateGeometryError``.
+    """
+    return checks.as_matrix(m, shape, name, nonzero=True, error=DegenerateGeometryError)
 
 
 def as_camera(P, name: str) -> np.ndarray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from uvservo.errors import DegenerateGeometryError
+from uvservo.math import checks
 
 __all__ = [
     "normalize_tensor",
@@ -24,15 +25,14 @@ __all__ = [
 
 
 def _normalize(M, reference, shape: tuple[int, ...], what: str) -> np.ndarray:
-    a = np.asarray(M, dtype=float)
-    if a.shape != shape:
-        raise DegenerateGeometryError(f"{what} must have shape {shape}; got shape {a.shape}.")
+    a = checks.as_matrix(M, shape, what, finite=False, error=DegenerateGeometryError)
     flat = a.reshape(-1)
+    # the norm finds NaN and inf as well, and costs one product
     norm = float(np.sqrt(flat @ flat))
     if not np.isfinite(norm):
-        raise DegenerateGeometryError(f"{what} contains NaN or inf entries.")
+        raise DegenerateGeometryError(f"{what} must be finite; it contains NaN or inf entries")
     if norm == 0.0:
-        raise DegenerateGeometryError(f"{what} is all zeros; it has no projective meaning.")
+        raise DegenerateGeometryError(f"{what} is all zeros; it has no projective meaning")
     if reference is None:
         sign = 1.0 if flat[np.argmax(np.abs(flat))] >= 0 else -1.0
     else:
@@ -109,9 +109,7 @@ def tensor_to_vector(T) -> np.ndarray:
     (27,) ndarray
         ``t[9 * i + 3 * j + k] = T[i, j, k]``.
     """
-    a = np.asarray(T, dtype=float)
-    if a.shape != (3, 3, 3):
-        raise DegenerateGeometryError(f"trifocal tensor must have shape (3, 3, 3); got shape {a.shape}.")
+    a = checks.as_matrix(T, (3, 3, 3), "trifocal tensor", finite=False, error=DegenerateGeometryError)
     return a.reshape(27).copy()
 
 
@@ -126,9 +124,7 @@ def vector_to_tensor(t) -> np.ndarray:
     -------
     (3, 3, 3) ndarray
     """
-    a = np.asarray(t, dtype=float)
-    if a.shape != (27,):
-        raise DegenerateGeometryError(f"tensor vector must have shape (27,); got shape {a.shape}.")
+    a = checks.as_matrix(t, (27,), "tensor vector", finite=False, error=DegenerateGeometryError)
     return a.reshape(3, 3, 3).copy()
 
 

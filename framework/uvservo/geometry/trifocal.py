@@ -180,12 +180,8 @@ def trifocal_from_fundamental(F) -> np.ndarray:
     (3, 3, 3) ndarray
         Unit-norm tensor, ``T[i] = -[F[:, i]]_x`` up to scale.
     """
-    F = np.asarray(F, dtype=float)
-    if F.shape != (3, 3):
-        raise DegenerateGeometryError(f"F must have shape (3, 3); got shape {F.shape}.")
+    F = as_matrix(F, "F", (3, 3))
     n = np.sqrt((F * F).sum())
-    if not np.isfinite(n) or n == 0:
-        raise DegenerateGeometryError("F must be finite and non-zero.")
     G = F.T @ F
     if not (n**4 - (G * G).sum()) > 1e-13 * n**4:  # = 2 e2(sigma^2) ~ 2 s1^2 s2^2
         raise DegenerateGeometryError("F must have rank 2; it has rank 1 (or is nearly so).")
