@@ -8,8 +8,11 @@ from hypothesis import strategies as st
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.geometry import (
+    camera_centre,
+    camera_centre_raw,
     cameras_from_trifocal,
     fundamental_from_cameras,
+    fundamental_raw,
     fundamentals_from_trifocal,
     is_valid_trifocal,
     normalize_fundamental,
@@ -22,10 +25,11 @@ from uvservo.geometry import (
     trifocal_from_cameras,
     trifocal_from_fundamental,
     trifocal_incidence_residuals,
+    trifocal_raw,
     trifocal_validity_error,
     vector_to_tensor,
 )
-from uvservo.geometry._linalg import homogeneous, skew, trifocal_raw
+from uvservo.geometry._linalg import homogeneous, skew
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -180,3 +184,13 @@ def test_coincident_views_two_and_three_are_allowed_one_and_two_are_not():
         trifocal_from_cameras(Pi, 2.0 * Pi, Pd)
     with pytest.raises(DegenerateGeometryError, match="coincident"):
         trifocal_from_cameras(Pi, Pd, Pi)
+
+
+def test_raw_kernels_are_the_checked_functions_unnormalized():
+    Ps = random_cameras(np.random.default_rng(11))
+    np.testing.assert_allclose(normalize_tensor(trifocal_raw(*Ps)), trifocal_from_cameras(*Ps), atol=1e-14)
+    np.testing.assert_allclose(normalize_fundamental(fundamental_raw(*Ps[:2])), fundamental_from_cameras(*Ps[:2]), atol=1e-14)
+    C = camera_centre_raw(np.stack(Ps))  # batched
+    for P, C_raw in zip(Ps, C):
+        np.testing.assert_allclose(camera_centre(P), C_raw / np.linalg.norm(C_raw), atol=1e-14)
+        assert np.abs(P @ C_raw).max() < 1e-9 * np.linalg.norm(C_raw) * np.linalg.norm(P)

@@ -14,6 +14,11 @@ One topic per module:
 
 Shapes: joints ``q (n,)`` rad, features ``s (M,)``, Jacobians ``J (M, n)``;
 sample differences are rows, ``dq (K, n)`` and ``ds (K, M)``.
+
+The functions check their inputs, except the ``*_unchecked`` fits
+(``solve_jacobian_lstsq_unchecked``, ``solve_jacobian_irls_unchecked``): the
+fast path for callers that check their samples once, as the estimator
+components do, and fit at every servo step.
 """
 
 from uvservo.estimation.broyden import broyden_update
@@ -26,7 +31,12 @@ from uvservo.estimation.health import (
     relative_prediction_error,
 )
 from uvservo.estimation.kalman import kalman_jacobian_update, kalman_measurement_matrix
-from uvservo.estimation.least_squares import LstsqDiagnostics, neighbourhood_differences, solve_jacobian_lstsq
+from uvservo.estimation.least_squares import (
+    LstsqDiagnostics,
+    neighbourhood_differences,
+    solve_jacobian_lstsq,
+    solve_jacobian_lstsq_unchecked,
+)
 from uvservo.estimation.memory import SampleMemory
 from uvservo.estimation.rls import rls_update
 from uvservo.estimation.robust import (
@@ -36,6 +46,7 @@ from uvservo.estimation.robust import (
     huber_weights,
     mad_scale,
     solve_jacobian_irls,
+    solve_jacobian_irls_unchecked,
     tukey_weights,
 )
 
@@ -47,6 +58,7 @@ __all__ = [
     "LstsqDiagnostics",
     "neighbourhood_differences",
     "solve_jacobian_lstsq",
+    "solve_jacobian_lstsq_unchecked",
     "HUBER_TUNING",
     "TUKEY_TUNING",
     "RobustDiagnostics",
@@ -54,6 +66,7 @@ __all__ = [
     "tukey_weights",
     "mad_scale",
     "solve_jacobian_irls",
+    "solve_jacobian_irls_unchecked",
     "kalman_measurement_matrix",
     "kalman_jacobian_update",
     "SampleMemory",

@@ -17,8 +17,8 @@ minimum-norm correction); ``mu > 0`` shrinks the correction along weakly
 excited directions by ``sigma^2 / (sigma^2 + mu)``.
 
 The public functions check their inputs; the estimator components, which
-check ``q`` and ``s`` once per step, call the unchecked ``_``-prefixed
-kernels underneath them.
+check ``q`` and ``s`` once per step, call the unchecked kernel underneath
+them, :func:`solve_jacobian_lstsq_unchecked`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from scipy.linalg import blas, lapack
 
 from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
 
-__all__ = ["LstsqDiagnostics", "neighbourhood_differences", "solve_jacobian_lstsq"]
+__all__ = ["LstsqDiagnostics", "neighbourhood_differences", "solve_jacobian_lstsq", "solve_jacobian_lstsq_unchecked"]
 
 
 @dataclass(frozen=True)
@@ -138,12 +138,12 @@ def solve_jacobian_lstsq(
     J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_lstsq")
     if not (regularization >= 0 and np.isfinite(regularization)):
         raise ValueError(f"solve_jacobian_lstsq: regularization must be finite and >= 0, got {regularization}")
-    return _solve_lstsq(dq, ds, w, J0, float(regularization), bool(fit_offset), float(rcond))
+    return solve_jacobian_lstsq_unchecked(dq, ds, w, J0, float(regularization), bool(fit_offset), float(rcond))
 
 
 # ---------------------------------------------------------------- unchecked kernels
 #
-# Shared by solve_jacobian_lstsq, the IRLS of robust.py and the estimator
+# Under solve_jacobian_lstsq, the IRLS of robust.py and the estimator
 # components. Inputs are finite float arrays of matching shapes; ``w`` None
 # means unit weights (and skips every multiplication by them).
 
@@ -273,8 +273,46 @@ def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset):
     )
 
 
-def _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond=1e-10):
-    """Unchecked :func:`solve_jacobian_lstsq`: ``w (K,)`` or None (unit weights), ``J0 (M, n)``."""
+def solve_jacobian_lstsq_unchecked(
+    dq: np.ndarray,
+    ds: np.ndarray,
+    weights: np.ndarray | None,
+    J_prior: np.ndarray,
+    regularization: float,
+    fit_offset: bool,
+    rcond: float = 1e-10,
+) -> tuple[np.ndarray, LstsqDiagnostics]:
+    """:func:`solve_jacobian_lstsq` without its input checks: the fast path.
+
+    For callers that check their samples once (the estimator components
+    check ``q`` and ``s`` as they arrive) and fit at every servo step. The
+    arguments are those of :func:`solve_jacobian_lstsq`, positional, with no
+    defaults filled in and nothing checked: a violated precondition gives a
+    wrong result or a numpy/LAPACK error, not a message naming it.
+
+    Parameters
+    ----------
+    dq : (K, n) float ndarray, radians
+        Finite; ``K`` may be 0 (then ``J`` is a copy of ``J_prior``).
+    ds : (K, M) float ndarray
+        Finite, as many rows as ``dq``.
+    weights : (K,) float ndarray or None
+        Nonnegative; None means unit weights (and is faster than ones).
+    J_prior : (M, n) float ndarray
+        Finite; pass zeros for no prior.
+    regularization : float, rad^2
+        Finite, ``>= 0``.
+    fit_offset : bool
+    rcond : float
+        As in :func:`solve_jacobian_lstsq`.
+
+    Returns
+    -------
+    J : (M, n) ndarray
+        A new array; no argument is modified.
+    diagnostics : LstsqDiagnostics
+    """
+    w, J0 = weights, J_prior
     K, n = dq.shape
     dq_fit, ds_fit, mean_q, mean_s = _centre(dq, ds, w, fit_offset)
     if w is None:

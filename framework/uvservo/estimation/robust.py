@@ -28,8 +28,8 @@ from uvservo.estimation.least_squares import (
     _diagnostics,
     _normal_correction,
     _singular_values,
-    _solve_lstsq,
     _svd_correction,
+    solve_jacobian_lstsq_unchecked,
 )
 
 __all__ = [
@@ -40,6 +40,7 @@ __all__ = [
     "mad_scale",
     "RobustDiagnostics",
     "solve_jacobian_irls",
+    "solve_jacobian_irls_unchecked",
 ]
 
 #: 95 % efficiency at the Gaussian, in units of the residual scale
@@ -210,7 +211,7 @@ def solve_jacobian_irls(
     J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_irls")
     if not (regularization >= 0 and np.isfinite(regularization)):
         raise ValueError(f"solve_jacobian_irls: regularization must be finite and >= 0, got {regularization}")
-    return _solve_irls(
+    return solve_jacobian_irls_unchecked(
         dq, ds, loss, tuning_constant, int(max_iterations), tol, J_init, J0, float(regularization),
         bool(fit_offset), min_scale, max_scale,
     )
@@ -249,11 +250,63 @@ def _frobenius(X):
     return math.sqrt(float(x @ x))
 
 
-def _solve_irls(
-    dq, ds, loss, tuning_constant, max_iterations, tol, J_init, J0, regularization, fit_offset,
-    min_scale=None, max_scale=None, rcond=1e-10,
-):
-    """Unchecked :func:`solve_jacobian_irls`; ``J0 (M, n)`` is the prior (zeros for none)."""
+def solve_jacobian_irls_unchecked(
+    dq: np.ndarray,
+    ds: np.ndarray,
+    loss: Literal["huber", "tukey"],
+    tuning_constant: float | None,
+    max_iterations: int,
+    tol: float,
+    J_init: np.ndarray | None,
+    J_prior: np.ndarray,
+    regularization: float,
+    fit_offset: bool,
+    min_scale: float | None = None,
+    max_scale: float | None = None,
+    rcond: float = 1e-10,
+) -> tuple[np.ndarray, RobustDiagnostics]:
+    """:func:`solve_jacobian_irls` without its input checks: the fast path.
+
+    For callers that check their samples once and fit at every servo step
+    (the ``robust`` estimator component). The arguments are those of
+    :func:`solve_jacobian_irls`, positional up to ``fit_offset``, with no
+    defaults filled in and nothing checked: a violated precondition gives a
+    wrong result or a numpy/LAPACK error, not a message naming it.
+
+    Parameters
+    ----------
+    dq : (K, n) float ndarray, radians
+        Finite.
+    ds : (K, M) float ndarray
+        Finite, as many rows as ``dq``.
+    loss : {"huber", "tukey"}
+        Anything else raises ``KeyError``.
+    tuning_constant : float or None
+        ``> 0``; None for the loss's default.
+    max_iterations : int
+        ``>= 1``, per stage.
+    tol : float
+    J_init : (M, n) float ndarray or None
+        Finite start; None starts from the L2 fit (and, for Tukey, a Huber
+        stage). Passing ``J_prior`` itself (the same object) starts from the
+        prior and saves one residual evaluation.
+    J_prior : (M, n) float ndarray
+        Finite; pass zeros for no prior.
+    regularization : float, rad^2
+        Finite, ``>= 0``.
+    fit_offset : bool
+    min_scale, max_scale : float or None
+        As in :func:`solve_jacobian_irls`.
+    rcond : float
+        As in :func:`~uvservo.estimation.least_squares.solve_jacobian_lstsq`.
+
+    Returns
+    -------
+    J : (M, n) ndarray
+        A new array; no argument is modified.
+    diagnostics : RobustDiagnostics
+    """
+    J0 = J_prior
     K, n = dq.shape
     if min_scale is None:
         min_scale = 1e-9 * _median(_row_norms(ds)) if K else 0.0
@@ -265,7 +318,7 @@ def _solve_irls(
     np.subtract(ds, dq @ J0.T, out=B)  # ds - dq J0^T
 
     if J_init is None:
-        J, fit = _solve_lstsq(dq, ds, None, J0, regularization, fit_offset, rcond)
+        J, fit = solve_jacobian_lstsq_unchecked(dq, ds, None, J0, regularization, fit_offset, rcond)
         offset = fit.offset
         resid = ds - dq @ J.T
     else:
@@ -312,5 +365,5 @@ def _solve_irls(
         sigma = _singular_values(np.sqrt(w_fit)[:, None] * DB_fit[:, :n])
         fit = _diagnostics(sigma, n, int(np.count_nonzero(w_fit)), resid, w_fit, wsum, rcond, offset_fit)
     elif fit is None:
-        J, fit = _solve_lstsq(dq, ds, w, J0, regularization, fit_offset, rcond)
+        J, fit = solve_jacobian_lstsq_unchecked(dq, ds, w, J0, regularization, fit_offset, rcond)
     return J, RobustDiagnostics(fit=fit, weights=w, scale=scale, iterations=total, converged=converged)

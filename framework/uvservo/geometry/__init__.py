@@ -10,9 +10,13 @@ Conventions (fixed; the servo loop depends on them):
 * every tensor / F / H returned is in pixel coordinates with unit Frobenius
   norm and its largest-magnitude element positive (see ``normalize_tensor``).
 
-Bad input raises :class:`uvservo.errors.DegenerateGeometryError` naming the reason.
+Bad input raises :class:`uvservo.errors.DegenerateGeometryError` naming the reason,
+except in the ``*_raw`` kernels (``trifocal_raw``, ``fundamental_raw``,
+``camera_centre_raw``): the unchecked, unnormalized fast path for callers that
+check their cameras once and evaluate these at every servo step.
 """
 
+from ._linalg import camera_centre_raw, fundamental_raw, trifocal_raw
 from .frame import ProjectiveFrame, projective_frame, reprojection_errors
 from .fundamental import (
     fundamental_eight_point,
@@ -56,6 +60,10 @@ __all__ = [
     "tensor_to_vector",
     "vector_to_tensor",
     "hartley_normalization",
+    # unchecked kernels
+    "trifocal_raw",
+    "fundamental_raw",
+    "camera_centre_raw",
     # trifocal tensor
     "trifocal_from_cameras",
     "trifocal_from_fundamental",

@@ -1,16 +1,24 @@
-"""Small fixed-size linear algebra used by the geometry modules (private).
+"""Small fixed-size linear algebra used by the geometry modules.
 
 Determinants of 4x4 matrices made of camera rows are computed through Pluecker
 coordinates of row pairs: one ``einsum`` gives all 27 tensor entries (H&Z eq.
 17.12) or all 9 fundamental-matrix entries (H&Z eq. 17.3), for any leading
 batch shape.
+
+The ``*_raw`` kernels are public (re-exported by :mod:`uvservo.geometry`):
+they are the unchecked fast path under the checked, normalizing functions
+(:func:`~uvservo.geometry.trifocal_from_cameras`,
+:func:`~uvservo.geometry.fundamental_from_cameras`,
+:func:`~uvservo.geometry.camera_centre`), for callers that evaluate them at
+every servo step on cameras they have checked once. The other helpers are
+private.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__: list[str] = []
+__all__ = ["trifocal_raw", "fundamental_raw", "camera_centre_raw"]
 
 # Pluecker index pairs (a, b) of a 4-vector wedge, and the sign of the
 # complementary pair in the Laplace expansion of a 4x4 determinant.
@@ -38,9 +46,25 @@ def camera_lines(P: np.ndarray) -> np.ndarray:
 
 
 def trifocal_raw(P1: np.ndarray, P2: np.ndarray, P3: np.ndarray) -> np.ndarray:
-    """Unscaled trifocal tensor ``(..., 3, 3, 3)`` of any cameras ``(..., 3, 4)``.
+    """Unscaled trifocal tensor of three cameras: the unchecked fast path.
 
-    For ``P1 = [I | 0]`` this is exactly ``T_i = a_i b4^T - a4 b_i^T``.
+    ``T[..., i, j, k]`` is the signed 4x4 determinant of H&Z eq. 17.12; for
+    ``P1 = [I | 0]`` this is exactly ``T_i = a_i b4^T - a4 b_i^T``. The tensor
+    is linear in each camera, so a batch of basis cameras gives its matrix.
+
+    Parameters
+    ----------
+    P1, P2, P3 : (..., 3, 4) ndarray
+        Float cameras whose leading shapes broadcast together. Nothing is
+        checked: not the shapes (a wrong one gives a wrong result or a numpy
+        error), finiteness, rank nor distinct centres.
+
+    Returns
+    -------
+    (..., 3, 3, 3) ndarray
+        Not normalized: its scale and sign follow the cameras' (see
+        :func:`~uvservo.geometry.trifocal_from_cameras` for the checked,
+        unit-norm tensor).
     """
     L1 = dual(camera_lines(P1))
     W = wedge(P2[..., :, None, :], P3[..., None, :, :])
@@ -48,14 +72,45 @@ def trifocal_raw(P1: np.ndarray, P2: np.ndarray, P3: np.ndarray) -> np.ndarray:
 
 
 def fundamental_raw(P1: np.ndarray, P2: np.ndarray) -> np.ndarray:
-    """Unscaled fundamental matrix ``(..., 3, 3)`` with ``x2^T F x1 = 0``."""
+    """Unscaled fundamental matrix of two cameras: the unchecked fast path.
+
+    ``F[..., j, i]`` is the signed 4x4 determinant of H&Z eq. 17.3, so that
+    ``x2^T F x1 = 0`` for corresponding pixels.
+
+    Parameters
+    ----------
+    P1, P2 : (..., 3, 4) ndarray
+        Float cameras whose leading shapes broadcast together; nothing is
+        checked (see :func:`trifocal_raw`).
+
+    Returns
+    -------
+    (..., 3, 3) ndarray
+        Not normalized (see :func:`~uvservo.geometry.fundamental_from_cameras`
+        for the checked, unit-norm matrix). All zeros when the centres coincide.
+    """
     L1 = dual(camera_lines(P1))
     L2 = camera_lines(P2)
     return np.einsum("...ik,...jk->...ji", L1, L2)
 
 
-def camera_centre(P: np.ndarray) -> np.ndarray:
-    """Homogeneous centre ``(..., 4)`` (null vector) of cameras ``(..., 3, 4)``."""
+def camera_centre_raw(P: np.ndarray) -> np.ndarray:
+    """Homogeneous centre of cameras by signed 3x3 minors: the unchecked fast path.
+
+    ``C_k = (-1)^k det(P without column k)``, so ``P @ C = 0`` and ``C``
+    scales as the cube of ``P``.
+
+    Parameters
+    ----------
+    P : (..., 3, 4) ndarray
+        Float cameras; nothing is checked (shape, finiteness, rank).
+
+    Returns
+    -------
+    (..., 4) ndarray
+        Not normalized (see :func:`~uvservo.geometry.camera_centre` for the
+        checked, unit-norm centre). All zeros when ``P`` has rank < 3.
+    """
     cols = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
     d = np.linalg.det(np.moveaxis(P[..., :, cols], -2, -3))
     return d * np.array([1.0, -1.0, 1.0, -1.0])

@@ -12,7 +12,7 @@ import numpy as np
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_camera, as_matrix, as_point_views, check_no_duplicates, check_not_collinear
-from ._linalg import camera_centre, fundamental_raw, homogeneous
+from ._linalg import camera_centre_raw, fundamental_raw, homogeneous
 from .normalization import normalize_fundamental
 
 __all__ = [
@@ -154,7 +154,7 @@ def fundamental_from_cameras(P1, P2) -> np.ndarray:
     """
     P1 = as_camera(P1, "P1")
     P2 = as_camera(P2, "P2")
-    C1 = camera_centre(P1)
+    C1 = camera_centre_raw(P1)
     if np.linalg.norm(P2 @ C1) <= 1e-10 * np.linalg.norm(P2) * np.linalg.norm(C1):
         raise DegenerateGeometryError(
             "coincident cameras: P1 and P2 have the same centre, so F is undefined."

@@ -14,7 +14,7 @@ import numpy as np
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_camera, as_matrix, as_point_views, check_no_duplicates
-from ._linalg import camera_centre, homogeneous, skew
+from ._linalg import camera_centre_raw, homogeneous, skew
 from .normalization import normalize_homography
 
 __all__ = ["homography_robust", "homography_from_cameras", "homography_from_fundamental"]
@@ -90,7 +90,7 @@ def homography_from_cameras(P1, P2, plane) -> np.ndarray:
     P1 = as_camera(P1, "P1")
     P2 = as_camera(P2, "P2")
     pi = as_matrix(plane, "plane", (4,))
-    C1 = camera_centre(P1)
+    C1 = camera_centre_raw(P1)
     C1 = C1 / np.linalg.norm(C1)
     k = float(pi @ C1)
     if abs(k) <= 1e-10 * np.linalg.norm(pi):

@@ -13,7 +13,7 @@ import numpy as np
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_camera, as_point_views, as_points, check_no_duplicates
-from ._linalg import camera_centre as _centre
+from ._linalg import camera_centre_raw
 from .normalization import hartley_normalization
 
 __all__ = ["camera_centre", "triangulate_points", "resect_camera"]
@@ -22,16 +22,19 @@ __all__ = ["camera_centre", "triangulate_points", "resect_camera"]
 def camera_centre(P) -> np.ndarray:
     """Homogeneous centre of a camera (its null vector).
 
+    The checked form of :func:`~uvservo.geometry.camera_centre_raw`.
+
     Parameters
     ----------
     P : (3, 4) array_like
+        Finite, rank 3 (else ``DegenerateGeometryError``).
 
     Returns
     -------
     (4,) ndarray
-        Unit norm, ``P @ C = 0``.
+        Unit norm, ``P @ C = 0``; the sign of ``camera_centre_raw(P)``.
     """
-    C = _centre(as_camera(P, "P"))
+    C = camera_centre_raw(as_camera(P, "P"))
     return C / np.linalg.norm(C)
 
 

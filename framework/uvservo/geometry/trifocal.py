@@ -15,7 +15,7 @@ import numpy as np
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_camera, as_matrix, as_point_views
-from ._linalg import camera_centre, homogeneous, skew, trifocal_raw
+from ._linalg import camera_centre_raw, homogeneous, skew, trifocal_raw
 from .normalization import normalize_fundamental, normalize_tensor
 
 __all__ = [
@@ -65,7 +65,7 @@ def trifocal_from_cameras(P1, P2, P3) -> np.ndarray:
     P1 = as_camera(P1, "P1")
     P2 = as_camera(P2, "P2")
     P3 = as_camera(P3, "P3")
-    C1 = camera_centre(P1)
+    C1 = camera_centre_raw(P1)
     C1 = C1 / np.linalg.norm(C1)
     for P, name in ((P2, "P2"), (P3, "P3")):
         e = P @ C1

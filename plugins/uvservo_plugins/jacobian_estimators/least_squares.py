@@ -11,7 +11,7 @@ from scipy.linalg import blas
 from uvservo.errors import ConfigError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
 from uvservo.estimation.health import HealthConfig, jacobian_validity
-from uvservo.estimation.least_squares import LstsqDiagnostics, _solve_lstsq
+from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq_unchecked
 from uvservo.estimation.broyden import broyden_update
 from uvservo.estimation.memory import SampleMemory
 
@@ -121,7 +121,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         ``dq (K, n)`` and ``ds (K, M)`` are finite (checked on the way in) and
         ``prior (M, n)`` is the current or exploratory estimate.
         """
-        return _solve_lstsq(dq, ds, None, prior, self.config.regularization_rad2, fit_offset)
+        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self.config.regularization_rad2, fit_offset)
 
     def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""

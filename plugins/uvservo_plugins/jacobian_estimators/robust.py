@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from uvservo.estimation.robust import _solve_irls
+from uvservo.estimation.robust import solve_jacobian_irls_unchecked
 from uvservo_plugins.jacobian_estimators.least_squares import (
     LeastSquaresJacobianEstimator,
     LeastSquaresJacobianEstimatorConfig,
@@ -65,8 +65,8 @@ class RobustJacobianEstimator(LeastSquaresJacobianEstimator):
         cap = None
         if c.max_scale_growth is not None and self._scale is not None:
             cap = c.max_scale_growth * self._scale
-        # the unchecked kernel of solve_jacobian_irls: the samples and the prior are checked already
-        J, diag = _solve_irls(
+        # the samples and the prior are checked already
+        J, diag = solve_jacobian_irls_unchecked(
             dq,
             ds,
             c.loss,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from uvservo.geometry._linalg import camera_centre, fundamental_raw
+from uvservo.geometry import camera_centre_raw, fundamental_raw
 
 from ._frame import FrameFeature, FrameFeatureConfig
 
@@ -41,6 +41,6 @@ class EpipolarFeature(FrameFeature):
         P_i, P_d = self.P_initial, self.P_desired
         parts = [fundamental_raw(P_i, P_current).reshape(9), fundamental_raw(P_current, P_d).reshape(9)]
         if self.config.epipoles:
-            C_i, C_c, C_d = camera_centre(P_i), camera_centre(P_current), camera_centre(P_d)
+            C_i, C_c, C_d = camera_centre_raw(P_i), camera_centre_raw(P_current), camera_centre_raw(P_d)
             parts += [P_i @ C_c, P_current @ C_i, P_current @ C_d, P_d @ C_c]
         return np.concatenate(parts) * self._scale

@@ -8,8 +8,7 @@ import numpy as np
 from pydantic import Field
 
 from uvservo.errors import DegenerateGeometryError
-from uvservo.geometry._linalg import trifocal_raw
-from uvservo.geometry.sixpoint import trifocal_six_point
+from uvservo.geometry import trifocal_raw, trifocal_six_point
 
 from ._frame import FrameFeature, FrameFeatureConfig
 
