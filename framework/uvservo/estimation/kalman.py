@@ -9,7 +9,9 @@ With an isotropic initial covariance ``P0 = p0 I`` the covariance stays
 ``I_M kron P`` for an ``(n, n)`` block ``P`` shared by every row of ``J``
 (each row of J is an independent regression on the same regressor ``dq``).
 :func:`kalman_jacobian_update` uses that structure: ``O(M n + n^2)`` per
-step instead of ``O((M n)^3)``, with exactly the full filter's result.
+step instead of ``O((M n)^3)``, with exactly the full filter's result. It is
+the step of the ``kalman`` estimator component; :func:`kalman_measurement_matrix`
+serves its literal full-covariance reference filter.
 """
 
 from __future__ import annotations
@@ -78,11 +80,16 @@ def kalman_jacobian_update(
         raise ValueError(f"kalman_jacobian_update: measurement_variance must be > 0, got {measurement_variance}")
     if float(dq @ dq) <= min_step * min_step:
         return J.copy(), P.copy()
-    P = P + process_variance * np.eye(n)
+    # the arithmetic of P + q I, I - k dq^T and 0.5 (P' + P'^T), with fewer temporaries
+    P = P.copy()
+    P.reshape(-1)[:: n + 1] += process_variance
     Pdq = P @ dq
     S = float(dq @ Pdq) + measurement_variance
     k = Pdq / S
-    J_new = J + np.outer(ds - J @ dq, k)
-    A = np.eye(n) - np.outer(k, dq)
-    P_new = A @ P @ A.T + measurement_variance * np.outer(k, k)
-    return J_new, 0.5 * (P_new + P_new.T)
+    J_new = J + (ds - J @ dq)[:, None] * k
+    A = k[:, None] * -dq
+    A.reshape(-1)[:: n + 1] += 1.0
+    P_new = A @ P @ A.T + measurement_variance * (k[:, None] * k)
+    P_new += P_new.T
+    P_new *= 0.5
+    return J_new, P_new

@@ -1,4 +1,4 @@
-"""Kalman-filter Jacobian estimator on ``vec(J)`` (filterpy ``KalmanFilter``).
+"""Kalman-filter Jacobian estimator on ``vec(J)``.
 
 Random-walk model: ``x = vec(J)`` row-major (``M n``), ``F = I``,
 ``Q = process_variance I``; measurement ``z = ds``,
@@ -7,12 +7,11 @@ Random-walk model: ``x = vec(J)`` row-major (``M n``), ``F = I``,
 
 ``covariance = "shared"`` (default) exploits that, with these isotropic
 ``P0``, ``Q`` and ``R``, the ``(M n, M n)`` covariance stays
-``I_M kron P`` with one ``(n, n)`` block shared by every row of J. The
-filterpy filter then runs with ``dim_x = n``, ``dim_z = 1`` and the state
-held as the ``(n, M)`` matrix ``J^T`` (one column per row of J, all sharing
-``P``): ``H = dq^T``, ``z = ds^T``. Same posterior as the full filter, at
-``O(n^2 M)`` per step. ``covariance = "full"`` runs the literal
-``dim_x = M n`` filter, ``O((M n)^3)`` per step, kept as a reference.
+``I_M kron P`` with one ``(n, n)`` block shared by every row of J: each
+step is :func:`~uvservo.estimation.kalman.kalman_jacobian_update`, the same
+posterior as the full filter at ``O(M n + n^2)`` per step.
+``covariance = "full"`` runs the literal ``dim_x = M n`` filterpy
+``KalmanFilter``, ``O((M n)^3)`` per step, kept as a reference.
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ from filterpy.kalman import KalmanFilter
 from pydantic import Field
 
 from uvservo.estimation.health import HealthConfig
-from uvservo.estimation.kalman import kalman_measurement_matrix
+from uvservo.estimation.kalman import kalman_jacobian_update, kalman_measurement_matrix
 
 from ._base import RecursiveJacobianEstimator
 
@@ -61,60 +60,66 @@ class KalmanJacobianEstimator(RecursiveJacobianEstimator):
     Config = KalmanJacobianEstimatorConfig
 
     def _clear(self) -> None:
-        self._kf: KalmanFilter | None = None
+        self._P: np.ndarray | None = None  # the shared (n, n) block
+        self._kf: KalmanFilter | None = None  # the full filter
         super()._clear()
 
     @property
     def filter(self) -> KalmanFilter | None:
-        """The underlying filterpy filter (None before initialize)."""
+        """The filterpy filter of ``covariance = "full"`` (None before initialize, and with "shared")."""
         return self._kf
 
     def covariance_matrix(self) -> np.ndarray | None:
         """Full ``(M n, M n)`` covariance of row-major ``vec(J)``; None before initialize."""
-        if self._kf is None:
-            return None
         if self.config.covariance == "shared":
-            return np.kron(np.eye(self._m), self._kf.P)
-        return self._kf.P.copy()
+            return None if self._P is None else np.kron(np.eye(self._m), self._P)
+        return None if self._kf is None else self._kf.P.copy()
 
     def _new_filter(self, J: np.ndarray) -> KalmanFilter:
-        n, m = self._n, self._m
-        c = self.config
-        if c.covariance == "shared":
-            kf = KalmanFilter(dim_x=n, dim_z=1)
-            kf.x = J.T.copy()
-            kf.R = np.array([[c.measurement_variance]])
-        else:
-            kf = KalmanFilter(dim_x=m * n, dim_z=m)
-            kf.x = J.reshape(-1, 1).copy()
-            kf.R = c.measurement_variance * np.eye(m)
+        m, c = self._m, self.config
+        kf = KalmanFilter(dim_x=m * self._n, dim_z=m)
+        kf.x = J.reshape(-1, 1).copy()
+        kf.R = c.measurement_variance * np.eye(m)
         kf.F = np.eye(kf.dim_x)
         kf.P = c.initial_variance * np.eye(kf.dim_x)
         kf.Q = c.process_variance * np.eye(kf.dim_x)
         return kf
 
-    def _state_jacobian(self, kf: KalmanFilter) -> np.ndarray:
-        if self.config.covariance == "shared":
-            return kf.x.T.copy()
-        return kf.x.reshape(self._m, self._n).copy()
-
     def _seed(self, J: np.ndarray) -> None:
-        self._kf = self._new_filter(J)
+        if self.config.covariance == "shared":
+            self._P = self.config.initial_variance * np.eye(self._n)
+        else:
+            self._kf = self._new_filter(J)
 
     def _step(self, dq: np.ndarray, ds: np.ndarray) -> None:
+        if self.config.covariance == "shared":
+            self._shared_step(dq, ds)
+        else:
+            self._full_step(dq, ds)
+
+    def _shared_step(self, dq: np.ndarray, ds: np.ndarray) -> None:
+        c = self.config
+        J_new, P_new = kalman_jacobian_update(
+            self._J, self._P, dq, ds, c.process_variance, c.measurement_variance, min_step=c.min_joint_step_rad
+        )
+        accepted = self._health.accept(J_new)
+        if accepted is J_new:
+            self._J, self._P = J_new, P_new
+        elif accepted is not None:
+            # rolled back: the filter restarts from the last good mean and the prior covariance
+            self._J = accepted
+
+    def _full_step(self, dq: np.ndarray, ds: np.ndarray) -> None:
         kf = self._kf
         P_before = kf.P.copy()
         kf.predict()
-        if self.config.covariance == "shared":
-            kf.update(ds[None, :], H=dq[None, :])
-        else:
-            kf.update(ds[:, None], H=kalman_measurement_matrix(dq, self._m))
-        J_new = self._state_jacobian(kf)
+        kf.update(ds[:, None], H=kalman_measurement_matrix(dq, self._m))
+        J_new = kf.x.reshape(self._m, self._n).copy()
         accepted = self._health.accept(J_new)
         if accepted is J_new:
             self._J = J_new
         elif accepted is not None:
-            # rolled back: the filter restarts from the last good mean and the prior covariance
+            # rolled back, as in the shared filter
             kf.P = P_before
             self._J = accepted
-            kf.x = accepted.T.copy() if self.config.covariance == "shared" else accepted.reshape(-1, 1).copy()
+            kf.x = accepted.reshape(-1, 1).copy()
