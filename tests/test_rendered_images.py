@@ -5,24 +5,21 @@ import pytest
 
 import uvservo
 from uvservo import Observation, Scene
+from uvservo.geometry.synthetic import pose_views
 from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
 from uvservo.math.transforms import euler_xyz_deg, make_transform
 
-
-def _views():
-    for k in range(5):
-        yield make_transform(euler_xyz_deg([2 * k, -3 * k, 35 * k]), [0.01 * k, -0.01 * k, 0.08 * k])
+#: camera poses T_world_cam turning up to 140 deg about the optical axis
+POSES = [make_transform(euler_xyz_deg([2 * k, -3 * k, 35 * k]), [0.01 * k, -0.01 * k, 0.08 * k]) for k in range(5)]
 
 
 @pytest.mark.parametrize("radius", [4.0, 6.0, 9.0])
 def test_blob_centroids_match_the_projection(radius):
     cam = uvservo.make("cameras", "rendered", marker_radius_px=radius)
-    pinhole = uvservo.make("cameras", "pinhole")
     blobs = uvservo.make("feature_extractors", "blobs")
     scene = Scene(DEFAULT_TARGET_POINTS_M)
-    for T in _views():
-        found = blobs.extract(cam.observe(T, scene))
-        truth = pinhole.observe(T, scene).points
+    for T, truth in zip(POSES, pose_views(POSES, cam.K, scene.points_world)):
+        found = blobs.extract(cam.render(T, scene))
         assert not found.missing.any()
         assert list(found.ids) == list(scene.ids)
         assert np.max(np.linalg.norm(found.xy - truth, axis=1)) < 0.1
@@ -32,7 +29,7 @@ def test_points_outside_the_image_are_missing():
     cam = uvservo.make("cameras", "rendered")
     blobs = uvservo.make("feature_extractors", "blobs")
     points = np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0], [0.05, 0.05, -1.0]])
-    found = blobs.extract(cam.observe(np.eye(4), Scene(points)))
+    found = blobs.extract(cam.render(np.eye(4), Scene(points)))
     assert found.missing.tolist() == [False, True, True]
 
 
@@ -51,13 +48,13 @@ def test_a_duplicated_id_is_missing_not_guessed():
 def test_image_noise_is_seeded_and_detection_survives_it():
     cam = uvservo.make("cameras", "rendered", image_noise_std=4.0)
     scene = Scene(DEFAULT_TARGET_POINTS_M)
-    cam.reset(7)
-    a = cam.observe(np.eye(4), scene).image
-    cam.reset(7)
-    b = cam.observe(np.eye(4), scene).image
+    cam.reseed(7)
+    a = cam.render(np.eye(4), scene).image
+    cam.reseed(7)
+    b = cam.render(np.eye(4), scene).image
     assert np.array_equal(a, b)
-    found = uvservo.make("feature_extractors", "blobs", threshold=30).extract(cam.observe(np.eye(4), scene))
-    truth = uvservo.make("cameras", "pinhole").observe(np.eye(4), scene).points
+    found = uvservo.make("feature_extractors", "blobs", threshold=30).extract(cam.render(np.eye(4), scene))
+    (truth,) = pose_views([np.eye(4)], cam.K, scene.points_world)
     assert not found.missing.any()
     assert np.max(np.linalg.norm(found.xy - truth, axis=1)) < 0.5
 
@@ -70,4 +67,4 @@ def test_bad_input_is_named():
         blobs.extract(Observation(image_size=(10, 10), image=np.zeros((10, 10)), ids=np.array([0])))
     cam = uvservo.make("cameras", "rendered", level_step=60)
     with pytest.raises(ValueError, match="grey levels"):
-        cam.observe(np.eye(4), Scene(DEFAULT_TARGET_POINTS_M))
+        cam.render(np.eye(4), Scene(DEFAULT_TARGET_POINTS_M))

@@ -1,11 +1,14 @@
-"""Shared scenes and comparisons for the geometry tests."""
+"""Random scenes and tensor comparisons for the geometry tests.
+
+Views of a scene come from :mod:`uvservo.geometry.synthetic` (``camera_views``, ``path_views``).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uvservo.geometry.synthetic import PAPER_POINTS, path_cameras, pinhole_camera, project
+from uvservo.geometry.synthetic import pinhole_camera
 
 
 def tensor_distance(A, B) -> float:
@@ -29,12 +32,3 @@ def random_cameras(rng, n=3, rot=0.3, trans=0.25):
 
 def random_points(rng, n):
     return rng.uniform([-0.3, -0.3, 0.8], [0.3, 0.3, 1.4], size=(n, 3))
-
-
-def views(cameras, X):
-    return [project(P, X) for P in cameras]
-
-
-def path_views(experiment, s, X=PAPER_POINTS):
-    Ps = path_cameras(experiment, s)
-    return Ps, views(Ps, X)

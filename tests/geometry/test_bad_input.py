@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from geometry_helpers import path_views, random_points, views
+from geometry_helpers import random_points
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.estimation import rls_update
@@ -27,10 +27,11 @@ from uvservo.geometry import (
     trifocal_six_point,
     vector_to_tensor,
 )
+from uvservo.geometry.synthetic import camera_views, path_views
 
 CAMS = list(path_views("D", 0.5)[0])
 X20 = random_points(np.random.default_rng(31), 20)
-V20 = views(CAMS, X20)
+V20 = camera_views(CAMS, X20)
 
 THREE_VIEW = {
     "six_point": (trifocal_six_point, 6),
@@ -221,7 +222,7 @@ def test_resection_bad():
     Xp = X20.copy()
     Xp[:, 2] = 1.0  # coplanar
     with pytest.raises(DegenerateGeometryError, match="coplanar"):
-        resect_camera(Xp[:6], views(CAMS, Xp)[1][:6])
+        resect_camera(Xp[:6], camera_views(CAMS, Xp)[1][:6])
 
 
 def test_a_bad_matrix_gets_the_same_message_in_geometry_and_estimation():

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from geometry_helpers import path_views, random_points, tensor_distance, views
+from geometry_helpers import random_points, tensor_distance
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.geometry import (
@@ -25,7 +25,7 @@ from uvservo.geometry import (
     trifocal_ransac,
     trifocal_refine,
 )
-from uvservo.geometry.synthetic import PAPER_POINTS
+from uvservo.geometry.synthetic import PAPER_POINTS, camera_views, path_views
 
 
 @pytest.fixture
@@ -33,7 +33,7 @@ def scene():
     rng = np.random.default_rng(21)
     Ps = list(path_views("D", 0.5)[0])
     X = random_points(rng, 20)
-    return Ps, X, views(Ps, X), trifocal_from_cameras(*Ps)
+    return Ps, X, camera_views(Ps, X), trifocal_from_cameras(*Ps)
 
 
 @pytest.mark.parametrize("method", [trifocal_linear, trifocal_algebraic])
@@ -123,7 +123,7 @@ def test_homographies_agree(scene):
     rng = np.random.default_rng(26)
     a, b = rng.uniform(-1, 1, size=(2, 30))
     Y = X[0] + a[:, None] * (X[1] - X[0]) + b[:, None] * (X[2] - X[0])
-    y1, y2 = views(Ps[:2], Y)
+    y1, y2 = camera_views(Ps[:2], Y)
     y2[:5] += 40.0
     Hr, inl = homography_robust(y1, y2, threshold_px=1.0)
     assert not inl[:5].any() and inl[5:].all()
@@ -145,7 +145,7 @@ def test_desired_tensor_from_eight_points_well_posed_way():
     rng = np.random.default_rng(27)
     Pi, _, Pd = path_views("D", 0.5)[0]
     X = random_points(rng, 8)
-    xi, xd = views([Pi, Pd], X)
+    xi, xd = camera_views([Pi, Pd], X)
     T_true = trifocal_from_cameras(Pi, Pd, Pd)
     assert tensor_distance(trifocal_linear(xi, xd, xd), T_true) < 1e-8
     assert tensor_distance(trifocal_from_fundamental(fundamental_eight_point(xi, xd)), T_true) < 1e-8
@@ -158,7 +158,7 @@ def test_six_points_plus_auxiliary_view_give_desired_tensor_and_resected_current
     from uvservo.geometry import trifocal_six_point
 
     Pi, Pa, Pd = path_views("D", 0.3)[0]  # auxiliary view at s = 0.3
-    xi, xa, xd = views([Pi, Pa, Pd], PAPER_POINTS)
+    xi, xa, xd = camera_views([Pi, Pa, Pd], PAPER_POINTS)
     T_true = trifocal_from_cameras(Pi, Pa, Pd)
     T = select_trifocal_solution(trifocal_six_point(xi, xa, xd), reference=T_true)
     _, F31 = fundamentals_from_trifocal(T)
@@ -168,6 +168,6 @@ def test_six_points_plus_auxiliary_view_give_desired_tensor_and_resected_current
     Xh = triangulate_points([C1, C2, C3], [xi, xa, xd])
     for s in (0.9, 0.999, 1.0):
         Pc = path_views("D", s)[0][1]
-        xc = views([Pc], PAPER_POINTS)[0]
+        xc = camera_views([Pc], PAPER_POINTS)[0]
         T_c = trifocal_from_cameras(C1, resect_camera(Xh, xc), C3)
         assert tensor_distance(T_c, trifocal_from_cameras(Pi, Pc, Pd)) < 1e-8

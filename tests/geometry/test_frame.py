@@ -6,13 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uvservo.errors import DegenerateGeometryError
-from uvservo.geometry import projective_frame
-from uvservo.geometry._linalg import trifocal_raw
-from uvservo.math.projection import camera_matrix, intrinsic_matrix, project_points
-from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M as X
+from uvservo.geometry import projective_frame, trifocal_raw
+from uvservo.geometry.synthetic import PAPER_K as K
+from uvservo.geometry.synthetic import pose_views, poses_about
+from uvservo.math.projection import camera_matrix
 from uvservo.math.transforms import euler_xyz_deg, make_transform
-
-K = intrinsic_matrix(800.0, 500.0, 500.0)
 
 
 def _pose(rot, trans):
@@ -25,8 +23,8 @@ def _unit(T):
 
 
 def _frame(T_d, rng):
-    aux = [project_points(K, T_d @ _pose(rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)), X) for _ in range(4)]
-    return projective_frame(project_points(K, np.eye(4), X), project_points(K, T_d, X), aux)
+    aux = pose_views(poses_about(T_d, 4, rng))
+    return projective_frame(*pose_views([np.eye(4), T_d]), aux)
 
 
 @settings(max_examples=25, deadline=None)
@@ -41,7 +39,7 @@ def test_resected_tensor_is_the_true_tensor_with_one_sign(seed):
     for t in (0.0, 0.3, 0.7, 1.0):
         T_c = _pose(t * np.array([0, 0, 1.0]), t * T_d[:3, 3])
         T_c[:3, :3] = T_d[:3, :3] if t == 1.0 else T_c[:3, :3]
-        P_c = frame.camera(project_points(K, T_c, X))
+        P_c = frame.camera(pose_views([T_c])[0])
         est = _unit(trifocal_raw(frame.initial, P_c, frame.desired))
         true = _unit(trifocal_raw(P_i, camera_matrix(K, T_c), P_d))
         signs.append(np.sign(est @ true))
@@ -53,21 +51,20 @@ def test_resected_tensor_is_the_true_tensor_with_one_sign(seed):
 def test_noise_is_averaged_over_the_teaching_views():
     rng = np.random.default_rng(1)
     T_d = _pose([0, 0, 80], [0.02, 0, 0.25])
-    views = [project_points(K, T, X) for T in (np.eye(4), T_d)]
-    aux_poses = [T_d @ _pose(rng.normal(0, 2, 3), rng.normal(0, 0.03, 3)) for _ in range(6)]
-    noisy = lambda x: x + rng.normal(0, 0.5, x.shape)  # noqa: E731
-    frame = projective_frame(noisy(views[0]), noisy(views[1]), [noisy(project_points(K, T, X)) for T in aux_poses])
+    aux_poses = poses_about(T_d, 6, rng, translation_m=0.03)
+    x_i, x_d, *aux = pose_views([np.eye(4), T_d, *aux_poses], noise_px=0.5, rng=rng)
+    frame = projective_frame(x_i, x_d, aux)
     # the refined frame reprojects within the noise
     assert 0.1 < frame.rms_px < 0.6
 
 
 def test_bad_teaching_views_are_named():
     T_d = _pose([0, 0, 30], [0, 0, 0])  # a pure rotation: the centres coincide
-    x_i, x_d = project_points(K, np.eye(4), X), project_points(K, T_d, X)
+    x_i, x_d, x_a = pose_views([np.eye(4), T_d, _pose([1, 0, 30], [0.02, 0, 0])])
     with pytest.raises(DegenerateGeometryError, match="pure rotation"):
-        projective_frame(x_i, x_d, [project_points(K, _pose([1, 0, 30], [0.02, 0, 0]), X)])
+        projective_frame(x_i, x_d, [x_a])
     T_d = _pose([0, 0, 30], [0.05, 0, 0.1])
-    x_d = project_points(K, T_d, X)
+    (x_d,) = pose_views([T_d])
     with pytest.raises(DegenerateGeometryError, match="needs a third view"):
         projective_frame(x_i, x_d, [])
     with pytest.raises(DegenerateGeometryError, match="at least 6"):

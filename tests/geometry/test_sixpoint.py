@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
-from geometry_helpers import best_distance, path_views, random_cameras, random_points, tensor_distance, views
+from geometry_helpers import best_distance, random_cameras, random_points, tensor_distance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,6 +18,7 @@ from uvservo.geometry import (
     trifocal_six_point,
 )
 from uvservo.geometry._linalg import homogeneous
+from uvservo.geometry.synthetic import camera_views, path_views
 
 PATH_SAMPLES = (0.1, 0.3, 0.5, 0.7, 0.9)
 
@@ -27,7 +28,7 @@ PATH_SAMPLES = (0.1, 0.3, 0.5, 0.7, 0.9)
 def test_one_solution_is_the_true_tensor(seed):
     rng = np.random.default_rng(seed)
     Ps = random_cameras(rng)
-    xs = views(Ps, random_points(rng, 6))
+    xs = camera_views(Ps, random_points(rng, 6))
     sols = trifocal_six_point(*xs)
     assert 1 <= len(sols) <= 3
     # the accuracy follows the random scene's conditioning: over 20000 seeds the median
@@ -44,7 +45,7 @@ def test_one_solution_is_the_true_tensor(seed):
 def test_all_solutions_fit_the_six_points_and_cameras_agree():
     rng = np.random.default_rng(11)
     Ps = random_cameras(rng)
-    xs = views(Ps, random_points(rng, 6))
+    xs = camera_views(Ps, random_points(rng, 6))
     cams = six_point_cameras(*xs)
     sols = trifocal_six_point(*xs)
     assert cams.shape[1:] == (3, 3, 4) and len(cams) == len(sols)
@@ -77,7 +78,7 @@ def test_servo_paths_recover_the_true_tensor_for_permutations(experiment, s):
 @given(st.integers(min_value=0, max_value=2**32 - 1))
 def test_order_invariance_on_random_scenes(seed):
     rng = np.random.default_rng(seed)
-    xs = views(random_cameras(rng), random_points(rng, 6))
+    xs = camera_views(random_cameras(rng), random_points(rng, 6))
     a = np.array(trifocal_six_point(*xs))
     p = rng.permutation(6)
     b = np.array(trifocal_six_point(*[x[p] for x in xs]))
@@ -88,7 +89,7 @@ def test_select_solution_by_reference_and_by_data():
     rng = np.random.default_rng(12)
     Ps = random_cameras(rng)
     X = random_points(rng, 12)
-    xs = views(Ps, X)
+    xs = camera_views(Ps, X)
     T_true = trifocal_from_cameras(*Ps)
     for seed in range(20):  # find a scene with 3 real solutions
         sols = trifocal_six_point(*[x[:6] for x in xs])
@@ -96,7 +97,7 @@ def test_select_solution_by_reference_and_by_data():
             break
         rng = np.random.default_rng(100 + seed)
         Ps = random_cameras(rng)
-        xs = views(Ps, random_points(rng, 12))
+        xs = camera_views(Ps, random_points(rng, 12))
         T_true = trifocal_from_cameras(*Ps)
     noisy_ref = T_true + 1e-3 * rng.normal(size=(3, 3, 3))
     T = select_trifocal_solution(sols, reference=-noisy_ref)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from geometry_helpers import path_views, random_cameras, random_points, tensor_distance, views
+from geometry_helpers import random_cameras, random_points, tensor_distance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -30,6 +30,7 @@ from uvservo.geometry import (
     vector_to_tensor,
 )
 from uvservo.geometry._linalg import homogeneous, skew
+from uvservo.geometry.synthetic import camera_views, path_views
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -134,7 +135,7 @@ def test_perturbed_tensor_is_not_valid():
 def test_transfer_is_exact_on_noise_free_data():
     rng = np.random.default_rng(5)
     Ps = random_cameras(rng)
-    xs = views(Ps, random_points(rng, 30))
+    xs = camera_views(Ps, random_points(rng, 30))
     T = trifocal_from_cameras(*Ps)
     np.testing.assert_allclose(transfer_points(T, xs[0], xs[1]), xs[2], atol=1e-7)
     assert transfer_error(T, *xs).max() < 1e-7
