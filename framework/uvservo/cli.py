@@ -9,8 +9,11 @@ is kept and the traceback printed and written to ``log.txt``).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
+from types import UnionType
+from typing import Literal, Union, get_args, get_origin
 
 from uvservo.config import load_config
 from uvservo.errors import ConfigError, RegistryError
@@ -32,13 +35,46 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _type_name(annotation) -> str:
+    """A readable type: Literal choices spelt out, ``X | None`` kept."""
+    origin, args = get_origin(annotation), get_args(annotation)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin in (Union, UnionType):
+        return " | ".join(_type_name(a) for a in args)
+    if annotation is type(None):
+        return "None"
+    if origin is not None and args:
+        return str(annotation).replace("typing.", "")
+    return getattr(annotation, "__name__", None) or str(annotation).replace("typing.", "")
+
+
+def _constraints(field) -> str:
+    out = []
+    for m in field.metadata:
+        for name, symbol in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+            value = getattr(m, name, None)
+            if value is not None:
+                out.append(f"{symbol} {value}")
+        pattern = getattr(m, "pattern", None)
+        if pattern:
+            choices = pattern.strip("^$").strip("()").split("|")
+            out.append("one of " + ", ".join(repr(c) for c in choices))
+    return ", ".join(out)
+
+
 def _describe_model(model) -> None:
     for name, field in model.model_fields.items():
-        kind = getattr(field.annotation, "__name__", None) or str(field.annotation).replace("typing.", "")
+        kind = _type_name(field.annotation)
         default = "required" if field.is_required() else repr(field.default)
         print(f"  {name:<28} {kind:<24} default {default}")
-        if field.description:
-            print(f"      {field.description}")
+        extra = [c for c in (_constraints(field),) if c]
+        alias = field.validation_alias
+        names = [a for a in getattr(alias, "choices", [alias] if isinstance(alias, str) else []) if a != name]
+        if names:
+            extra.append("also accepted as " + ", ".join(f"'{a}'" for a in names))
+        if field.description or extra:
+            print(f"      {'; '.join(p for p in (field.description, *extra) if p)}")
 
 
 def _cmd_describe(args) -> int:
@@ -72,13 +108,27 @@ def _cmd_run(args) -> int:
     from uvservo.pipeline import Pipeline
 
     config = load_config(args.config, args.set)
-    pipeline = Pipeline.from_config(config)
-    record = pipeline.run(config.scenario)
-    summary = record.summary()
     out = Path(args.out) if args.out else None
+    observers = []
+    saver = None
+    if args.save_images is not None:
+        if out is None:
+            raise ConfigError("--save-images writes into the run's directory: give --out DIR too")
+        if args.save_images < 1:
+            raise ConfigError(f"--save-images takes the number of steps between images, >= 1; got {args.save_images}")
+        from uvservo.images import ImageSaver
+
+        saver = ImageSaver(out / "images", args.save_images)
+        observers.append(saver)
+    pipeline = Pipeline.from_config(config)
+    record = pipeline.run(config.scenario, observers=observers)
+    summary = record.summary()
     if out is not None:
         record.save(out)
+    images = saver.finish() if saver is not None else []
     names = ", ".join(f"{role}={pipeline.names[role]}" for role in ("robot", "camera", "feature", "estimator", "control"))
+    finite_times = [t for t in record.step_time_s if math.isfinite(t)]
+    step_ms = 1e3 * sum(finite_times) / len(finite_times) if finite_times else None
     print(f"uvservo run {args.config}")
     print(f"  pipeline        {names}")
     print(f"  status          {summary['status']}  ({summary['reason']})")
@@ -91,15 +141,47 @@ def _cmd_run(args) -> int:
     print(f"  rotation error  {_fmt(summary['final_rotation_error_deg'], ' deg')}")
     print(f"  max retreat     {_fmt(summary['max_retreat_m'], ' m')}")
     print(f"  points left     {'yes' if summary['points_left_image'] else 'no'}")
-    print(f"  step time       {_fmt(summary['mean_step_time_s'] and summary['mean_step_time_s'] * 1e3, ' ms')} (mean)")
+    if "final_jacobian_error_nu" in summary:
+        print(f"  final nu        {_fmt(summary['final_jacobian_error_nu'])}  (eq. 9, ||J_R - J||_F at the last command)")
+    print(f"  step time       {_fmt(step_ms, ' ms')} (mean)")
     if out is not None:
         print(f"  wrote           {out / 'summary.json'}, {out / 'record.npz'}")
+    if images:
+        print(f"  images          {len(images)} in {out / 'images'}")
     if record.status == "component_error":
         print(f"uvservo: a component raised an unexpected error:\n{record.traceback}", file=sys.stderr, end="")
         if out is not None:
             (out / "log.txt").write_text(record.traceback)
         return EXIT_COMPONENT_ERROR
     return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
+
+
+def _cmd_plot(args) -> int:
+    from uvservo.plotting import plot_run
+
+    paths = plot_run(args.run_dir, args.out)
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from uvservo.reproduce import CONFIGS, reproduce
+
+    configs = Path(args.configs) if args.configs else CONFIGS
+    if not (configs / "trifocal_b.toml").is_file():
+        raise ConfigError(
+            f"reproduce needs the paper's configs (trifocal_b.toml ... trifocal_f.toml) in '{configs}'; "
+            "pass --configs DIR (examples/configs of the uvservo repository)"
+        )
+    rows = reproduce(args.out, args.robot, only=args.only, nu=not args.no_nu, workers=args.workers, configs=configs)
+    claimed = [r for r in rows if r.paper]
+    print(f"{'experiment':<40} {'status':<16} {'iterations':>10}  {'paper':<10} as in paper")
+    for r in rows:
+        print(f"{r.experiment:<40} {r.status:<16} {r.iterations:>10}  {r.paper or '-':<10} {r.as_in_paper or '-'}")
+    agree = sum(r.as_in_paper == "yes" for r in claimed)
+    print(f"{agree} of {len(claimed)} runs end as the paper reports; table in {Path(args.out) / 'summary.md'}")
+    return EXIT_CONVERGED if agree == len(claimed) else EXIT_NOT_CONVERGED
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,7 +197,26 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("config", help="pipeline TOML file")
     p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key, e.g. control.gain=0.3")
     p_run.add_argument("--out", metavar="DIR", help="write summary.json and record.npz here")
+    p_run.add_argument(
+        "--save-images",
+        type=int,
+        metavar="EVERY",
+        help="write the camera's view every EVERY steps (and the last) to DIR/images, detected points and goals drawn",
+    )
     p_run.set_defaults(func=_cmd_run)
+    p_plot = sub.add_parser("plot", help="draw the figures of a run written by 'uvservo run --out'")
+    p_plot.add_argument("run_dir", metavar="RUN_DIR", help="directory holding record.npz and summary.json")
+    p_plot.add_argument("--out", metavar="DIR", help="where the PNG and SVG files go (default RUN_DIR/figures)")
+    p_plot.set_defaults(func=_cmd_plot)
+    p_rep = sub.add_parser("reproduce", help="run the paper's experiments B-F, write figures and the summary table")
+    p_rep.add_argument("--out", metavar="DIR", default="results", help="results directory (default: results)")
+    p_rep.add_argument("--robot", choices=("kinematic", "pybullet"), default="kinematic",
+                       help="kinematic PUMA 560 with a pinhole camera, or PyBullet with rendered images (default kinematic)")
+    p_rep.add_argument("--only", nargs="+", metavar="KEY", help="run only these experiments (e.g. B F_beta1 nu_broyden)")
+    p_rep.add_argument("--no-nu", action="store_true", help="skip the runs that measure nu for every estimator")
+    p_rep.add_argument("--workers", type=int, default=1, help="experiments run side by side in processes (default 1)")
+    p_rep.add_argument("--configs", metavar="DIR", help="directory of trifocal_[b-f].toml (default: the repository's examples/configs)")
+    p_rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -58,9 +58,20 @@ class ScenarioConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    translation_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    pivot: Literal["camera", "target"] = "camera"
+    rotation_deg: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0),
+        description="rotation of the desired camera from the initial one: scipy 'xyz' Euler angles (extrinsic, about "
+        "the initial camera's x, then y, then z axis), degrees",
+    )
+    translation_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0),
+        description="translation of the desired camera centre, in the initial camera frame (x right, y down, z along "
+        "the optical axis toward the target), metres; applied after the rotation",
+    )
+    pivot: Literal["camera", "target"] = Field(
+        "camera",
+        description="centre of the rotation: the initial camera centre, or the centroid of the target points",
+    )
     points_m: tuple[tuple[float, float, float], ...] | None = Field(
         default=None,
         description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set",

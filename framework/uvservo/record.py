@@ -139,17 +139,45 @@ class ServoRecord:
         return _finite_or_none(out)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Per-step data stacked into arrays (step first), and the taught values."""
+        """Per-step data stacked into arrays (one row per observed step), the events and the taught values.
+
+        The keys do not depend on how far the run got: a run that ended at
+        teaching writes every key, per-step arrays with zero rows and taught
+        values of size 0. ``J`` and ``nu`` are written when they were
+        recorded (``run.record_jacobian``, ``run.record_reference_jacobian``
+        in the record's config) or are not empty. ``docs/record.md`` gives
+        every key's shape, unit and frame.
+        """
+        n, M, N = self._dims()
+        row_shapes = {
+            "t_s": (), "q": (n,), "s": (M,), "s_goal": (M,), "error": (M,), "points": (N, 2),
+            "qdot": (n,), "J": (M, n), "step_time_s": (), "nu": (), "path_t": (),
+        }
+        optional = {"J": "record_jacobian", "nu": "record_reference_jacobian"}
+        run = (self.config or {}).get("run") or {}
         out: dict[str, np.ndarray] = {}
-        for name in _PER_STEP + _EVENTS:
+        for name in _PER_STEP:
             values = getattr(self, name)
-            if values:
-                out[name] = np.asarray(values)
+            if name in optional and not values and not run.get(optional[name]):
+                continue
+            out[name] = np.asarray(values, dtype=float) if values else np.empty((0, *row_shapes[name]))
+        for name in _EVENTS:
+            out[name] = np.asarray(getattr(self, name), dtype=int).reshape(-1)
+        taught_shapes = {"s_desired": (0,), "q_start": (0,), "q_desired": (0,), "points_initial": (0, 2), "points_desired": (0, 2), "ids": (0,)}
         for name in _TAUGHT:
             value = getattr(self, name)
             if value is not None:
                 out[name] = np.asarray(value)
+            else:
+                out[name] = np.empty(taught_shapes[name], dtype=int if name == "ids" else float)
         return out
+
+    def _dims(self) -> tuple[int, int, int]:
+        """Joints, features and points of the run as far as it got (0 where unknown)."""
+        n = next((len(v) for v in (self.q_start, self.q_desired, *self.q[:1]) if v is not None), 0)
+        M = len(self.s_desired) if self.s_desired is not None else 0
+        N = next((len(v) for v in (self.ids, self.points_initial, *self.points[:1]) if v is not None), 0)
+        return n, M, N
 
     def save(self, directory: str | Path) -> Path:
         """Write ``summary.json`` and ``record.npz`` into ``directory``, each atomically."""

@@ -27,15 +27,15 @@ class GroundTruth:
     target_world: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Ground-truth arrays, each key prefixed ``true_``."""
-        out = {}
-        if self.T_world_cam:
-            out["true_T_world_cam"] = np.asarray(self.T_world_cam)
-        for name in ("T_world_cam_desired", "target_world"):
-            value = getattr(self, name)
-            if value is not None:
-                out[f"true_{name}"] = np.asarray(value)
-        return out
+        """Ground-truth arrays, each key prefixed ``true_``; size 0 where the run did not reach them."""
+        N = len(self.target_world) if self.target_world is not None else 0
+        return {
+            "true_T_world_cam": np.asarray(self.T_world_cam, dtype=float).reshape(-1, 4, 4),
+            "true_T_world_cam_desired": (
+                np.asarray(self.T_world_cam_desired, dtype=float) if self.T_world_cam_desired is not None else np.empty((0, 4, 4))
+            ),
+            "true_target_world": np.asarray(self.target_world, dtype=float).reshape(N, 3) if N else np.empty((0, 3)),
+        }
 
 
 def max_retreat(T_world_cam: list[np.ndarray], T_world_cam_desired: np.ndarray, target_world: np.ndarray) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import AliasChoices, Field, model_validator
 
 from uvservo.config import ComponentConfig
 from uvservo.errors import SingularJacobianError
@@ -16,7 +16,13 @@ __all__ = ["ProportionalControlLaw", "ProportionalControlLawConfig"]
 
 
 class ProportionalControlLawConfig(ComponentConfig):
-    gain: float = Field(0.2, gt=0, description="lambda of eq. 5 (1/s); the gain at zero error when adaptive")
+    # `lambda` (the paper's, ViSP's and the Corke toolboxes' name) is accepted too; `gain` stays the name
+    gain: float = Field(
+        0.2,
+        gt=0,
+        validation_alias=AliasChoices("gain", "lambda"),
+        description="lambda of eq. 5 (1/s); the gain at zero error when adaptive",
+    )
     beta: float = Field(0.5, ge=0, le=1, description="weight of J_desired in eq. 4")
     pseudo_inverse: str = Field("moore-penrose", pattern="^(moore-penrose|damped)$")
     damping: float = Field(0.0, ge=0, description="Levenberg-Marquardt damping for pseudo_inverse='damped'")
@@ -37,6 +43,16 @@ class ProportionalControlLawConfig(ComponentConfig):
     adaptive: bool = Field(False, description="ViSP's adaptive gain")
     gain_at_infinity: float = Field(0.05, gt=0)
     slope_at_zero: float = Field(1.0, gt=0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_name_for_the_gain(cls, data):
+        if isinstance(data, dict) and "gain" in data and "lambda" in data:
+            raise ValueError(
+                f"give the gain as 'gain' or as its alias 'lambda', not both (got gain={data['gain']!r}, "
+                f"lambda={data['lambda']!r}); to override a file's gain, --set control.gain=..."
+            )
+        return data
 
     @model_validator(mode="after")
     def _check(self):

@@ -1,0 +1,419 @@
+"""Figures of servo runs, laid out like the paper's Figs. 2-8 (needs matplotlib).
+
+Every function takes a :class:`RunData` (the arrays of ``record.npz`` and the
+``summary.json`` of a run written by ``uvservo run --out`` or ``uvservo
+reproduce``) and returns a :class:`matplotlib.figure.Figure` drawn without
+pyplot, on the Agg canvas; :func:`save_figure` writes it as PNG and SVG.
+
+- :func:`run_figure`: the four panels of Figs. 3-8: the camera path in 3-D
+  with the initial and desired camera frustums, the image trajectories of
+  the points, the feature MSE per iteration (log scale) and the joint angles;
+- :func:`joint_velocity_figure`, :func:`nu_figure`: the commanded joint
+  velocities, and nu (eq. 9) per iteration of one or more runs;
+- :func:`tensor_elements_figure`: Fig. 2, the feature elements along a path,
+  each normalized by its largest absolute value;
+- :func:`image_comparison_figure`: Fig. 6, the image trajectories of runs side by side;
+- :func:`plot_run`: all of a run's figures into a directory (``uvservo plot``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from uvservo.errors import ConfigError
+
+__all__ = [
+    "RunData",
+    "camera_frustum",
+    "feature_mse",
+    "path_length_m",
+    "run_figure",
+    "joint_velocity_figure",
+    "nu_figure",
+    "tensor_elements_figure",
+    "image_comparison_figure",
+    "save_figure",
+    "plot_run",
+]
+
+_INITIAL, _DESIRED, _MIDDLE = "tab:blue", "tab:red", "black"
+#: the unit of the feature MSE, by feature
+_FEATURE_UNITS = {
+    "trifocal": " (unit-norm tensor, unitless)",
+    "homography": " (unit-norm H, unitless)",
+    "image-points": " (px^2)",
+}
+
+
+@dataclass
+class RunData:
+    """One run as written to disk: ``arrays`` of ``record.npz``, ``summary`` of ``summary.json``.
+
+    ``label`` names the run in titles and legends.
+    """
+
+    arrays: dict[str, np.ndarray]
+    summary: dict[str, Any] = field(default_factory=dict)
+    label: str = ""
+
+    @classmethod
+    def load(cls, directory: str | Path, label: str | None = None) -> "RunData":
+        """Read ``directory/record.npz`` and ``directory/summary.json``."""
+        d = Path(directory)
+        npz, js = d / "record.npz", d / "summary.json"
+        if not npz.is_file():
+            raise ConfigError(f"'{d}' holds no record.npz: expected a directory written by 'uvservo run --out {d}'")
+        with np.load(npz) as data:
+            arrays = {k: data[k] for k in data.files}
+        summary = json.loads(js.read_text()) if js.is_file() else {}
+        return cls(arrays, summary, label if label is not None else d.name)
+
+    @classmethod
+    def from_record(cls, record, label: str = "") -> "RunData":
+        """From a record in memory (:class:`uvservo.record.ServoRecord` or :class:`uvservo.sim.RunRecord`)."""
+        return cls(record.arrays(), record.summary(), label)
+
+    # ------------------------------------------------------------ what the figures need
+    @property
+    def steps(self) -> int:
+        return int(len(self.arrays.get("q", ())))
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return self.summary.get("config") or {}
+
+    @property
+    def has_truth(self) -> bool:
+        T = self.arrays.get("true_T_world_cam")
+        return T is not None and len(T) > 0
+
+    def camera_model(self) -> tuple[np.ndarray, tuple[int, int]]:
+        """``K (3, 3)`` and ``(width, height)`` px of the camera, from the config (800 px, 1000 x 1000 if absent)."""
+        cam = self.config.get("camera") or {}
+        f = float(cam.get("focal_length_px", 800.0))
+        w, h = int(cam.get("image_width_px", 1000)), int(cam.get("image_height_px", 1000))
+        cx, cy = cam.get("principal_point_px") or (w / 2.0, h / 2.0)
+        return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]]), (w, h)
+
+    def title(self) -> str:
+        """The label, and what the config varies: feature, estimator and beta."""
+        cfg = self.config
+        parts = [p for p in (
+            (cfg.get("feature") or {}).get("name"),
+            (cfg.get("estimator") or {}).get("name"),
+            f"beta = {cfg['control']['beta']:g}" if "beta" in (cfg.get("control") or {}) else None,
+        ) if p]
+        status = self.summary.get("status")
+        head = self.label or "run"
+        tail = f" [{', '.join(parts)}]" if parts else ""
+        return f"{head}{tail}: {status}, {self.summary.get('iterations', self.steps)} iterations" if status else head + tail
+
+
+# ---------------------------------------------------------------- pure functions
+def camera_frustum(T_world_cam: np.ndarray, K: np.ndarray, image_size: tuple[int, int], depth_m: float) -> np.ndarray:
+    """The five corners of a camera's viewing pyramid in the world, ``(5, 3)`` metres.
+
+    Row 0 is the centre; rows 1-4 the image corners (top-left, top-right,
+    bottom-right, bottom-left, pixel order) back-projected to ``depth_m``
+    along the optical axis.
+    """
+    w, h = image_size
+    corners = np.array([[0.0, 0.0, 1.0], [w, 0.0, 1.0], [w, h, 1.0], [0.0, h, 1.0]])
+    rays = (np.linalg.inv(K) @ corners.T).T * depth_m
+    cam = np.vstack([np.zeros(3), rays])
+    return cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+def feature_mse(error: np.ndarray) -> np.ndarray:
+    """Mean square of ``error (K, M)`` per step, ``(K,)``: ``mean_i (s_i - s*_i)^2`` (NaN rows stay NaN)."""
+    e = np.asarray(error, dtype=float)
+    if e.ndim != 2 or e.shape[1] == 0:
+        return np.full(len(e), np.nan)
+    return np.mean(e**2, axis=1)
+
+
+def path_length_m(T_world_cam: np.ndarray) -> float:
+    """Length of the camera centre's path, metres, from poses ``(K, 4, 4)``."""
+    T = np.asarray(T_world_cam, dtype=float)
+    if len(T) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)))
+
+
+# ---------------------------------------------------------------- panels
+def _figure(width: float, height: float):
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:  # pragma: no cover - depends on the install
+        raise ConfigError("figures need matplotlib: pip install 'uvservo[figures]'") from None
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _no_data(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=9, color="0.4")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _draw_frustum(ax, T: np.ndarray, K, size, depth: float, color: str, label: str) -> None:
+    c = camera_frustum(T, K, size, depth)
+    for i in range(1, 5):
+        ax.plot(*zip(c[0], c[i]), color=color, lw=1.0)
+    ring = c[[1, 2, 3, 4, 1]]
+    ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color=color, lw=1.0, label=label)
+    # the image's top edge drawn thick shows the roll about the optical axis
+    ax.plot(*zip(c[1], c[2]), color=color, lw=3.0)
+
+
+def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
+    """3-D camera-centre path, target points, and the initial and desired frustums (world frame, metres)."""
+    a = run.arrays
+    if not run.has_truth:
+        _no_data(ax, "no ground truth in this record\n(not a simulated run)")
+        ax.set_title("camera path")
+        return
+    T = a["true_T_world_cam"]
+    centres = T[:, :3, 3]
+    target = a.get("true_target_world", np.empty((0, 3)))
+    Td = a.get("true_T_world_cam_desired")
+    K, size = run.camera_model()
+    ref = target.mean(axis=0) if len(target) else centres[0] + T[0, :3, 2]
+    depth = 0.25 * float(np.linalg.norm(ref - centres[0]))
+    ax.plot(centres[:, 0], centres[:, 1], centres[:, 2], color="0.2", lw=1.2, marker=".", ms=2.5, label="camera centre path")
+    _draw_frustum(ax, T[0], K, size, depth, _INITIAL, "initial camera")
+    if Td is not None and Td.shape == (4, 4):
+        _draw_frustum(ax, Td, K, size, depth, _DESIRED, "desired camera")
+    if middle and len(T) > 2:
+        _draw_frustum(ax, T[len(T) // 2], K, size, depth, _MIDDLE, f"camera at step {len(T) // 2}")
+    if len(target):
+        ax.scatter(target[:, 0], target[:, 1], target[:, 2], color="tab:green", s=14, depthshade=False, label="target points")
+    pts = np.vstack([centres, target, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None and t.shape == (4, 4))])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title("camera path (world frame); thick edge = image top")
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def image_panel(ax, run: RunData, title: str = "image trajectories") -> None:
+    """Image trajectories of the points (pixels, v down), initial and desired positions marked."""
+    a = run.arrays
+    points = a.get("points", np.empty((0, 0, 2)))
+    _, (w, h) = run.camera_model()
+    ax.set_title(title)
+    ax.set_xlabel("u (px)")
+    ax.set_ylabel("v (px)")
+    ax.set_xlim(0, w)
+    ax.set_ylim(h, 0)
+    ax.set_aspect("equal")
+    if points.size == 0:
+        _no_data(ax, "no image points recorded")
+        return
+    ids = a.get("ids", np.arange(points.shape[1]))
+    colours = [f"C{i % 10}" for i in range(points.shape[1])]
+    for j in range(points.shape[1]):
+        ax.plot(points[:, j, 0], points[:, j, 1], color=colours[j], lw=1.0, label=f"point {int(ids[j])}")
+    p0 = a.get("points_initial")
+    p0 = p0 if p0 is not None and len(p0) else points[0]
+    pd = a.get("points_desired")
+    ax.scatter(p0[:, 0], p0[:, 1], facecolors="none", edgecolors="k", s=40, label="initial", zorder=3)
+    if pd is not None and len(pd):
+        ax.scatter(pd[:, 0], pd[:, 1], marker="*", color="k", s=60, label="desired", zorder=3)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=6.5, ncol=2, loc="best")
+
+
+def _explorations(ax, run: RunData) -> None:
+    ex = run.arrays.get("explorations", ())
+    for i, k in enumerate(ex):
+        ax.axvline(k, color="tab:orange", lw=0.7, ls=":", label="exploration" if i == 0 else None)
+
+
+def feature_error_panel(ax, run: RunData) -> None:
+    """Mean square of ``s - s*`` per iteration, log scale; also to the path's intermediate goal when it has one."""
+    a = run.arrays
+    ax.set_title("feature error")
+    ax.set_xlabel("iteration k")
+    ax.set_ylabel("mean (s - s*)^2" + _FEATURE_UNITS.get((run.config.get("feature") or {}).get("name"), ""))
+    err = a.get("error")
+    if err is None or len(err) == 0:
+        _no_data(ax, "no features recorded")
+        return
+    k = np.arange(len(err))
+    mse = feature_mse(err)
+    ax.semilogy(k, mse, color="tab:purple", lw=1.5, label="to s* (goal)")
+    s, sg = a.get("s"), a.get("s_goal")
+    if s is not None and sg is not None and len(sg) and np.nanmax(np.abs(sg - (s - err))) > 1e-12:
+        ax.semilogy(k, feature_mse(s - sg), color="tab:gray", lw=1.0, ls="--", label="to the path's intermediate goal")
+    _explorations(ax, run)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def joint_panel(ax, run: RunData) -> None:
+    """Joint angles (rad) per iteration, the desired ones dashed."""
+    a = run.arrays
+    q = a.get("q")
+    ax.set_title("joint angles")
+    ax.set_xlabel("iteration k")
+    ax.set_ylabel("q (rad)")
+    if q is None or len(q) == 0:
+        _no_data(ax, "no joint angles recorded")
+        return
+    qd = a.get("q_desired")
+    for j in range(q.shape[1]):
+        (line,) = ax.plot(np.arange(len(q)), q[:, j], lw=1.3, label=f"q{j + 1}")
+        if qd is not None and len(qd) == q.shape[1]:
+            ax.axhline(qd[j], color=line.get_color(), lw=0.7, ls="--")
+    ax.plot([], [], color="0.4", lw=0.7, ls="--", label="desired")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+
+
+def run_figure(run: RunData, title: str | None = None):
+    """The paper's Figs. 3-8 for one run: camera path, image trajectories, feature MSE, joint angles."""
+    fig = _figure(12.0, 10.0)
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    camera_path_panel(ax3, run)
+    image_panel(fig.add_subplot(2, 2, 2), run)
+    feature_error_panel(fig.add_subplot(2, 2, 3), run)
+    joint_panel(fig.add_subplot(2, 2, 4), run)
+    fig.suptitle(title or run.title(), fontsize=12)
+    return fig
+
+
+def joint_velocity_figure(run: RunData, title: str | None = None):
+    """Commanded joint velocities (rad/s) per iteration."""
+    fig = _figure(8.0, 4.5)
+    ax = fig.add_subplot(1, 1, 1)
+    qdot = run.arrays.get("qdot")
+    ax.set_xlabel("iteration k")
+    ax.set_ylabel("commanded qdot (rad/s)")
+    ax.set_title(title or f"{run.label}: joint velocities")
+    if qdot is None or len(qdot) == 0:
+        _no_data(ax, "no commands recorded")
+        return fig
+    for j in range(qdot.shape[1]):
+        ax.plot(np.arange(len(qdot)), qdot[:, j], lw=1.2, label=f"qdot{j + 1}")
+    _explorations(ax, run)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=4)
+    return fig
+
+
+def nu_figure(runs: Sequence[RunData], labels: Sequence[str] | None = None, title: str | None = None):
+    """nu = ||J_R - J||_F (eq. 9) per iteration of each run; ``||J||_F`` dashed beside it when ``J`` was recorded.
+
+    Linear scale: right after an exploration the estimate is the measured
+    Jacobian and nu drops to zero.
+    """
+    fig = _figure(9.0, 5.0)
+    ax = fig.add_subplot(1, 1, 1)
+    labels = list(labels) if labels is not None else [r.label for r in runs]
+    drawn = 0
+    for i, (run, label) in enumerate(zip(runs, labels)):
+        nu = run.arrays.get("nu")
+        if nu is None or not np.isfinite(nu).any():
+            continue
+        colour = f"C{i % 10}"
+        ax.plot(np.arange(len(nu)), nu, lw=1.4, color=colour, label=f"{label}: nu")
+        J = run.arrays.get("J")
+        if J is not None and len(J) == len(nu):
+            ax.plot(np.arange(len(J)), np.linalg.norm(J, axis=(1, 2)), lw=0.8, ls="--", color=colour, label=f"{label}: ||J||_F")
+        drawn += 1
+    ax.set_xlabel("iteration k")
+    ax.set_ylabel("nu = ||J_R - J||_F (feature units / rad)")
+    ax.set_title(title or "Jacobian estimation error against the reference Jacobian (eq. 9)")
+    if not drawn:
+        _no_data(ax, "nu was not recorded (run.record_reference_jacobian = false)")
+        return fig
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2 if drawn > 2 else 1)
+    return fig
+
+
+def _element_names(M: int) -> list[str]:
+    if M == 27:  # T[i, j, k] = T_i^{jk}, 1-based as the paper prints them
+        return [f"$T_{i + 1}^{{{j + 1}{k + 1}}}$" for i in range(3) for j in range(3) for k in range(3)]
+    return [f"s{m + 1}" for m in range(M)]
+
+
+def tensor_elements_figure(run: RunData, title: str | None = None):
+    """Fig. 2: (a) the camera path with the initial, a middle and the desired camera; (b) every feature element
+    along it, normalized by its largest absolute value over the path."""
+    fig = _figure(14.0, 6.0)
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    camera_path_panel(ax3, run, middle=True)
+    ax3.set_title("(a) camera path: initial (blue), middle (black), desired (red)")
+    ax = fig.add_subplot(1, 2, 2)
+    s = run.arrays.get("s")
+    ax.set_xlabel("iteration k along the path")
+    ax.set_ylabel("element / max |element| (unitless)")
+    ax.set_title("(b) feature elements along the path, each normalized by its max |value|")
+    if s is None or len(s) == 0:
+        _no_data(ax, "no features recorded")
+    else:
+        s = s[np.all(np.isfinite(s), axis=1)]
+        scale = np.max(np.abs(s), axis=0)
+        normalized = np.divide(s, scale, out=np.zeros_like(s), where=scale > 0)
+        names = _element_names(s.shape[1])
+        import matplotlib
+
+        cmap = matplotlib.colormaps["turbo"]
+        for m in range(s.shape[1]):
+            ax.plot(np.arange(len(s)), normalized[:, m], lw=1.0, color=cmap(m / max(1, s.shape[1] - 1)), label=names[m])
+        ax.set_ylim(-1.05, 1.05)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, ncol=3, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.suptitle(title or f"{run.label}: feature elements along the servo path (cf. the paper's Fig. 2)", fontsize=12)
+    return fig
+
+
+def image_comparison_figure(runs: Sequence[RunData], labels: Sequence[str], title: str):
+    """Image trajectories of several runs side by side (Fig. 6)."""
+    fig = _figure(6.0 * len(runs), 6.0)
+    for i, (run, label) in enumerate(zip(runs, labels)):
+        image_panel(fig.add_subplot(1, len(runs), i + 1), run, title=label)
+    fig.suptitle(title, fontsize=12)
+    return fig
+
+
+def save_figure(fig, directory: str | Path, stem: str, dpi: int = 110) -> list[Path]:
+    """Write ``stem.png`` and ``stem.svg`` into ``directory``; returns both paths."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = [d / f"{stem}.png", d / f"{stem}.svg"]
+    fig.savefig(paths[0], dpi=dpi)
+    fig.savefig(paths[1])
+    return paths
+
+
+def plot_run(run_dir: str | Path, out: str | Path | None = None) -> list[Path]:
+    """Every figure of the run in ``run_dir`` into ``out`` (default ``run_dir/figures``).
+
+    Writes ``run`` (the four panels), ``joint_velocities`` and, when nu was
+    recorded, ``nu``, each as PNG and SVG.
+    """
+    run = RunData.load(run_dir)
+    out = Path(out) if out is not None else Path(run_dir) / "figures"
+    paths = save_figure(run_figure(run), out, "run")
+    paths += save_figure(joint_velocity_figure(run), out, "joint_velocities")
+    nu = run.arrays.get("nu")
+    if nu is not None and np.isfinite(nu).any():
+        paths += save_figure(nu_figure([run], [run.label], f"{run.label}: nu (eq. 9) per iteration"), out, "nu")
+    return paths
