@@ -146,13 +146,15 @@ def path_length_m(T_world_cam: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------- panels
-def _figure(width: float, height: float):
+def _figure(width: float, height: float, **margins):
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:  # pragma: no cover - depends on the install
         raise ConfigError("figures need matplotlib: pip install 'uvservo[figures]'") from None
-    fig = Figure(figsize=(width, height), layout="constrained")
+    # fixed margins: a layout engine would draw every figure twice
+    fig = Figure(figsize=(width, height))
+    fig.subplots_adjust(**{"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.9, **margins})
     FigureCanvasAgg(fig)
     return fig
 
@@ -171,6 +173,18 @@ def _draw_frustum(ax, T: np.ndarray, K, size, depth: float, color: str, label: s
     ax.plot(ring[:, 0], ring[:, 1], ring[:, 2], color=color, lw=1.0, label=label)
     # the image's top edge drawn thick shows the roll about the optical axis
     ax.plot(*zip(c[1], c[2]), color=color, lw=3.0)
+
+
+def _travelled_m(T: np.ndarray) -> np.ndarray:
+    """Path length of the camera centre up to each step, ``(K,)`` metres."""
+    steps = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _halfway(T: np.ndarray) -> int:
+    """The first step at which the camera has travelled half its path."""
+    d = _travelled_m(T)
+    return int(np.searchsorted(d, d[-1] / 2.0))
 
 
 def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
@@ -192,7 +206,8 @@ def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
     if Td is not None and Td.shape == (4, 4):
         _draw_frustum(ax, Td, K, size, depth, _DESIRED, "desired camera")
     if middle and len(T) > 2:
-        _draw_frustum(ax, T[len(T) // 2], K, size, depth, _MIDDLE, f"camera at step {len(T) // 2}")
+        k = _halfway(T)
+        _draw_frustum(ax, T[k], K, size, depth, _MIDDLE, f"camera halfway along the path (step {k})")
     if len(target):
         ax.scatter(target[:, 0], target[:, 1], target[:, 2], color="tab:green", s=14, depthshade=False, label="target points")
     pts = np.vstack([centres, target, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None and t.shape == (4, 4))])
@@ -286,7 +301,7 @@ def joint_panel(ax, run: RunData) -> None:
 
 def run_figure(run: RunData, title: str | None = None):
     """The paper's Figs. 3-8 for one run: camera path, image trajectories, feature MSE, joint angles."""
-    fig = _figure(12.0, 10.0)
+    fig = _figure(12.0, 10.0, left=0.07, right=0.97, bottom=0.06, top=0.93, wspace=0.22, hspace=0.25)
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     camera_path_panel(ax3, run)
     image_panel(fig.add_subplot(2, 2, 2), run)
@@ -316,34 +331,43 @@ def joint_velocity_figure(run: RunData, title: str | None = None):
 
 
 def nu_figure(runs: Sequence[RunData], labels: Sequence[str] | None = None, title: str | None = None):
-    """nu = ||J_R - J||_F (eq. 9) per iteration of each run; ``||J||_F`` dashed beside it when ``J`` was recorded.
+    """nu = ||J_R - J||_F (eq. 9) per iteration, one panel per run, with ``||J||_F`` for scale when ``J`` was recorded.
 
-    Linear scale: right after an exploration the estimate is the measured
-    Jacobian and nu drops to zero.
+    Linear scale: right after an exploration (dotted) the estimate is the
+    measured Jacobian and nu drops to zero.
     """
-    fig = _figure(9.0, 5.0)
-    ax = fig.add_subplot(1, 1, 1)
     labels = list(labels) if labels is not None else [r.label for r in runs]
-    drawn = 0
-    for i, (run, label) in enumerate(zip(runs, labels)):
-        nu = run.arrays.get("nu")
-        if nu is None or not np.isfinite(nu).any():
-            continue
-        colour = f"C{i % 10}"
-        ax.plot(np.arange(len(nu)), nu, lw=1.4, color=colour, label=f"{label}: nu")
+    recorded = [(r, lab) for r, lab in zip(runs, labels) if r.arrays.get("nu") is not None and np.isfinite(r.arrays["nu"]).any()]
+    cols = min(3, max(1, len(recorded)))
+    rows = max(1, -(-len(recorded) // cols))
+    fig = _figure(4.6 * cols + 1.0, 3.6 * rows + 0.8, left=0.07 if cols > 1 else 0.1, right=0.98,
+                  bottom=0.1 if rows > 1 else 0.14, top=0.88 if rows > 1 else 0.82, wspace=0.18, hspace=0.4)
+    fig.suptitle(title or "Jacobian estimation error against the reference Jacobian (eq. 9)", fontsize=12)
+    if not recorded:
+        _no_data(fig.add_subplot(1, 1, 1), "nu was not recorded (run.record_reference_jacobian = false)")
+        return fig
+    top = max(
+        max(np.nanmax(r.arrays["nu"]), np.nanmax(np.linalg.norm(r.arrays["J"], axis=(1, 2))) if len(r.arrays.get("J", ())) else 0.0)
+        for r, _ in recorded
+    )
+    first = None
+    for i, (run, label) in enumerate(recorded):
+        ax = fig.add_subplot(rows, cols, i + 1, sharey=first)
+        first = first or ax
+        nu = run.arrays["nu"]
+        ax.plot(np.arange(len(nu)), nu, lw=1.4, color="tab:blue", label="nu = ||J_R - J||_F")
         J = run.arrays.get("J")
         if J is not None and len(J) == len(nu):
-            ax.plot(np.arange(len(J)), np.linalg.norm(J, axis=(1, 2)), lw=0.8, ls="--", color=colour, label=f"{label}: ||J||_F")
-        drawn += 1
-    ax.set_xlabel("iteration k")
-    ax.set_ylabel("nu = ||J_R - J||_F (feature units / rad)")
-    ax.set_title(title or "Jacobian estimation error against the reference Jacobian (eq. 9)")
-    if not drawn:
-        _no_data(ax, "nu was not recorded (run.record_reference_jacobian = false)")
-        return fig
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if drawn > 2 else 1)
+            ax.plot(np.arange(len(J)), np.linalg.norm(J, axis=(1, 2)), lw=1.0, ls="--", color="0.4", label="||J||_F (scale)")
+        _explorations(ax, run)
+        ax.set_ylim(0, 1.05 * top)
+        ax.set_title(label)
+        ax.set_xlabel("iteration k")
+        if i % cols == 0:
+            ax.set_ylabel("feature units / rad")
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7, loc="upper right")
     return fig
 
 
@@ -356,19 +380,25 @@ def _element_names(M: int) -> list[str]:
 def tensor_elements_figure(run: RunData, title: str | None = None):
     """Fig. 2: (a) the camera path with the initial, a middle and the desired camera; (b) every feature element
     along it, normalized by its largest absolute value over the path."""
-    fig = _figure(14.0, 6.0)
+    fig = _figure(14.0, 6.0, left=0.03, right=0.86, bottom=0.1, top=0.88, wspace=0.15)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     camera_path_panel(ax3, run, middle=True)
-    ax3.set_title("(a) camera path: initial (blue), middle (black), desired (red)")
+    ax3.set_title("(a) camera path: initial (blue), halfway (black), desired (red)")
     ax = fig.add_subplot(1, 2, 2)
     s = run.arrays.get("s")
-    ax.set_xlabel("iteration k along the path")
     ax.set_ylabel("element / max |element| (unitless)")
     ax.set_title("(b) feature elements along the path, each normalized by its max |value|")
     if s is None or len(s) == 0:
         _no_data(ax, "no features recorded")
     else:
-        s = s[np.all(np.isfinite(s), axis=1)]
+        finite = np.all(np.isfinite(s), axis=1)
+        if run.has_truth and len(run.arrays["true_T_world_cam"]) == len(s):
+            x = _travelled_m(run.arrays["true_T_world_cam"])[finite]
+            ax.set_xlabel("distance travelled by the camera centre (m)")
+        else:
+            x = np.arange(len(s))[finite]
+            ax.set_xlabel("iteration k")
+        s = s[finite]
         scale = np.max(np.abs(s), axis=0)
         normalized = np.divide(s, scale, out=np.zeros_like(s), where=scale > 0)
         names = _element_names(s.shape[1])
@@ -376,7 +406,7 @@ def tensor_elements_figure(run: RunData, title: str | None = None):
 
         cmap = matplotlib.colormaps["turbo"]
         for m in range(s.shape[1]):
-            ax.plot(np.arange(len(s)), normalized[:, m], lw=1.0, color=cmap(m / max(1, s.shape[1] - 1)), label=names[m])
+            ax.plot(x, normalized[:, m], lw=1.0, color=cmap(m / max(1, s.shape[1] - 1)), label=names[m])
         ax.set_ylim(-1.05, 1.05)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=3, loc="center left", bbox_to_anchor=(1.01, 0.5))
@@ -386,7 +416,7 @@ def tensor_elements_figure(run: RunData, title: str | None = None):
 
 def image_comparison_figure(runs: Sequence[RunData], labels: Sequence[str], title: str):
     """Image trajectories of several runs side by side (Fig. 6)."""
-    fig = _figure(6.0 * len(runs), 6.0)
+    fig = _figure(6.0 * len(runs), 6.0, left=0.08, right=0.97, top=0.87, wspace=0.25)
     for i, (run, label) in enumerate(zip(runs, labels)):
         image_panel(fig.add_subplot(1, len(runs), i + 1), run, title=label)
     fig.suptitle(title, fontsize=12)
