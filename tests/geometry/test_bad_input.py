@@ -236,3 +236,83 @@ def test_a_bad_matrix_gets_the_same_message_in_geometry_and_estimation():
         trifocal_epipoles(np.full((3, 3, 3), np.nan))
     with pytest.raises(ValueError, match=r"^rls_update: P must be finite; it contains NaN or inf entries$"):
         rls_update(np.ones((2, 2)), np.full((2, 2), np.inf), np.ones(2), np.ones(2), 0.9)
+
+
+ESTIMATORS = {**THREE_VIEW, **TWO_VIEW}
+
+
+@pytest.mark.parametrize("name", ESTIMATORS)
+@pytest.mark.parametrize("bad", ["text", "numeric text", "ragged"])
+def test_estimators_non_numeric_input_is_named(name, bad):
+    f, n = ESTIMATORS[name]
+    n = 6 if name == "six_point" else max(n, 8)
+    views = [x[:n].copy() for x in V20[: 3 if name in THREE_VIEW else 2]]
+    if bad == "text":
+        views[0] = np.full((n, 2), "a")
+    elif bad == "numeric text":
+        # numpy would parse "1.5" as a number: a string is never a pixel coordinate
+        views[0] = views[0].astype(str)
+    else:
+        views[0] = [[1.0, 2.0]] * (n - 1) + [[1.0]]
+    with pytest.raises(DegenerateGeometryError, match=r"^x1 must be an \(N, 2\) array of pixel coordinates"):
+        f(*views)
+
+
+@pytest.mark.parametrize("name", ESTIMATORS)
+def test_estimators_huge_coordinates_are_named(name):
+    f, n = ESTIMATORS[name]
+    views = [x[: 6 if name == "six_point" else 10] * 1e150 for x in V20[: 3 if name in THREE_VIEW else 2]]
+    with pytest.raises(DegenerateGeometryError, match="magnitude at most"):
+        f(*views)
+
+
+def test_ransac_large_but_admissible_coordinates_do_not_crash():
+    xs = [x[:10] * 1e12 for x in V20]
+    try:
+        trifocal_ransac(*xs, threshold_px=1e12, seed=0)
+    except DegenerateGeometryError:
+        pass
+
+
+def test_a_bad_matrix_of_text_is_named():
+    with pytest.raises(DegenerateGeometryError, match=r"^trifocal tensor must be an array of shape \(3, 3, 3\); got an array of dtype"):
+        normalize_tensor(np.full((3, 3, 3), "x"))
+
+
+def test_fundamental_robust_planar_scene():
+    Xp = X20.copy()
+    Xp[:, 2] = 1.1
+    views = camera_views(CAMS, Xp)
+    with pytest.raises(DegenerateGeometryError, match="planar scene or pure rotation"):
+        fundamental_robust(views[0], views[1])
+
+
+def test_fundamental_robust_pure_rotation():
+    from uvservo.geometry.synthetic import pinhole_camera
+    from scipy.spatial.transform import Rotation
+
+    P1 = pinhole_camera(np.eye(3), np.zeros(3))
+    P2 = pinhole_camera(Rotation.from_rotvec([0.05, -0.1, 0.2]).as_matrix(), np.zeros(3))
+    views = camera_views([P1, P2], X20)
+    with pytest.raises(DegenerateGeometryError, match="planar scene or pure rotation"):
+        fundamental_robust(views[0], views[1])
+
+
+def test_fundamental_robust_general_scene_still_works():
+    F, inliers = fundamental_robust(V20[0], V20[1])
+    assert inliers.all()
+    h1 = np.column_stack([V20[0], np.ones(20)])
+    h2 = np.column_stack([V20[1], np.ones(20)])
+    lines = h1 @ F.T
+    d = np.abs((h2 * lines).sum(axis=1)) / np.linalg.norm(lines[:, :2], axis=1)
+    assert d.max() < 1e-3
+
+
+@pytest.mark.parametrize("method", ["magsac", "ransac", "lmeds", "all"])
+def test_homography_robust_collinear(method):
+    t = np.linspace(0, 1, 10)
+    line = np.column_stack([100 + 300 * t, 200 + 150 * t])
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        homography_robust(line, 1.1 * line + 5, method=method)
+    with pytest.raises(DegenerateGeometryError, match="collinear"):
+        homography_robust(V20[0][:10], line, method=method)

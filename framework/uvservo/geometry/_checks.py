@@ -17,11 +17,36 @@ __all__: list[str] = []
 DUPLICATE_TOL = 1e-9
 #: Ratio of the principal axes of a point cloud under which it counts as a line.
 COLLINEAR_TOL = 1e-9
+#: Largest admissible magnitude of a pixel coordinate: float64 resolves no
+#: sub-pixel detail beyond it, and the products the solvers form would overflow.
+MAX_COORDINATE_PX = 1e15
+
+
+def as_numeric(x, name: str, what: str) -> np.ndarray:
+    """``x`` as a float ndarray; raise naming ``name`` unless it holds real numbers.
+
+    ``np.asarray(x, dtype=float)`` alone parses strings such as ``"1.5"`` and
+    raises a bare ``ValueError`` on others: neither names the argument.
+    """
+    try:
+        raw = np.asarray(x)
+    except (ValueError, TypeError) as err:  # ragged nesting
+        raise DegenerateGeometryError(f"{name} must be {what}; got an object numpy cannot read as an array ({err}).") from None
+    if raw.dtype.kind not in "biuf":
+        try:
+            if raw.dtype.kind != "O":
+                raise TypeError
+            return raw.astype(float, copy=False)
+        except (ValueError, TypeError):
+            raise DegenerateGeometryError(
+                f"{name} must be {what}; got an array of dtype {raw.dtype} (numbers were expected)."
+            ) from None
+    return raw.astype(float, copy=False)
 
 
 def as_points(x, name: str, min_points: int = 1) -> np.ndarray:
     """Return ``x`` as a finite float ``(N, 2)`` array with ``N >= min_points``."""
-    a = np.asarray(x, dtype=float)
+    a = as_numeric(x, name, "an (N, 2) array of pixel coordinates")
     if a.ndim != 2 or a.shape[1] != 2:
         raise DegenerateGeometryError(
             f"{name} must be an (N, 2) array of pixel coordinates; got shape {a.shape}."
@@ -32,6 +57,12 @@ def as_points(x, name: str, min_points: int = 1) -> np.ndarray:
         )
     if not np.isfinite(a).all():
         raise DegenerateGeometryError(f"{name} contains NaN or inf coordinates.")
+    big = np.abs(a).max(initial=0.0)
+    if big > MAX_COORDINATE_PX:
+        raise DegenerateGeometryError(
+            f"{name} has a coordinate of magnitude {big:.3g}; pixel coordinates of magnitude at most "
+            f"{MAX_COORDINATE_PX:.0e} were expected."
+        )
     return a
 
 
@@ -87,7 +118,8 @@ def as_matrix(m, name: str, shape: tuple[int, ...]) -> np.ndarray:
 
     :func:`uvservo.math.checks.as_matrix` raising ``DegenerateGeometryError``.
     """
-    return checks.as_matrix(m, shape, name, nonzero=True, error=DegenerateGeometryError)
+    a = as_numeric(m, name, f"an array of shape {shape}")
+    return checks.as_matrix(a, shape, name, nonzero=True, error=DegenerateGeometryError)
 
 
 def as_camera(P, name: str) -> np.ndarray:

@@ -95,6 +95,12 @@ def fundamental_robust(
     F : (3, 3) ndarray
         Unit norm.
     inliers : (N,) ndarray of bool
+
+    Raises
+    ------
+    DegenerateGeometryError
+        Bad input; no F found; or a planar scene or pure rotation (one
+        homography maps all but fewer than two of the inliers).
     """
     pts = _checked(x1, x2, 8)
     if not threshold_px > 0 or not 0 < confidence < 1:
@@ -110,7 +116,42 @@ def fundamental_robust(
             "cv2.findFundamentalMat found no fundamental matrix (too few inliers or "
             "degenerate configuration)."
         )
-    return normalize_fundamental(F), mask.ravel().astype(bool)
+    inliers = mask.ravel().astype(bool)
+    _check_not_planar(pts[:, inliers], float(threshold_px))
+    return normalize_fundamental(F), inliers
+
+
+#: Fewest inliers off the best homography that fix F (plane plus parallax: the
+#: homography and two points off it determine the epipole).
+MIN_PARALLAX_POINTS = 2
+
+
+def _check_not_planar(pts: np.ndarray, threshold_px: float) -> None:
+    """Raise if one homography maps the inliers ``pts (2, N, 2)`` of view 1 to view 2.
+
+    A planar scene, or a pure rotation of the camera, relates the views by a
+    homography ``H``; then every ``F = [e']_x H``, whatever ``e'``, fits every
+    point, and the F returned is one of a family. A point counts as off the
+    homography when its transfer error exceeds twice the F threshold, so that
+    noise alone does not make parallax.
+    """
+    n = pts.shape[1]
+    if n < 4:
+        return
+    cv2.setRNGSeed(0)
+    H, _ = cv2.findHomography(pts[0], pts[1], cv2.RANSAC, 2.0 * threshold_px)
+    if H is None or H.shape != (3, 3) or not np.isfinite(H).all():
+        return
+    x2 = homogeneous(pts[0]) @ H.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = np.linalg.norm(x2[:, :2] / x2[:, 2:] - pts[1], axis=1)
+    off = int(np.sum(~(err <= 2.0 * threshold_px)))
+    if off < MIN_PARALLAX_POINTS:
+        raise DegenerateGeometryError(
+            f"planar scene or pure rotation: one homography maps {n - off} of the {n} inliers of x1 to x2 "
+            f"within {2.0 * threshold_px:g} px, so F is not determined; at least {MIN_PARALLAX_POINTS} "
+            f"inliers off that homography (scene points off one plane, seen from two centres) were expected."
+        )
 
 
 def fundamental_epipoles(F) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ import numpy as np
 
 from uvservo.errors import DegenerateGeometryError
 
-from ._checks import as_camera, as_matrix, as_point_views, check_no_duplicates
+from ._checks import as_camera, as_matrix, as_point_views, check_no_duplicates, check_not_collinear
 from ._linalg import camera_centre_raw, homogeneous, skew
 from .normalization import normalize_homography
 
@@ -52,6 +52,12 @@ def homography_robust(
     H : (3, 3) ndarray
         Unit norm, ``x2 ~ H x1``.
     inliers : (N,) ndarray of bool
+
+    Raises
+    ------
+    DegenerateGeometryError
+        Bad input; collinear points (in either view, or among the inliers);
+        or no homography found.
     """
     if method not in _METHODS:
         raise DegenerateGeometryError(
@@ -59,6 +65,7 @@ def homography_robust(
         )
     pts = as_point_views((x1, x2), ("x1", "x2"), 4)
     check_no_duplicates(pts, ("x1", "x2"))
+    check_not_collinear(pts, ("x1", "x2"))
     flag = 0 if _METHODS[method] is None else getattr(cv2, _METHODS[method], cv2.RANSAC)
     cv2.setRNGSeed(int(seed))
     H, mask = cv2.findHomography(pts[0], pts[1], flag, float(threshold_px),
@@ -67,7 +74,16 @@ def homography_robust(
         raise DegenerateGeometryError(
             "cv2.findHomography found no homography (collinear points or too few inliers)."
         )
-    return normalize_homography(H), mask.ravel().astype(bool)
+    inliers = mask.ravel().astype(bool)
+    if inliers.sum() < 4:
+        raise DegenerateGeometryError(
+            f"cv2.findHomography kept {int(inliers.sum())} inliers; at least 4 determine a homography."
+        )
+    try:
+        check_not_collinear(pts[:, inliers], ("the inliers of x1", "the inliers of x2"))
+    except DegenerateGeometryError as err:
+        raise DegenerateGeometryError(f"{err} The homography of a line of points is not determined.") from None
+    return normalize_homography(H), inliers
 
 
 def homography_from_cameras(P1, P2, plane) -> np.ndarray:

@@ -14,6 +14,8 @@ import numpy as np
 from uvservo.errors import DegenerateGeometryError
 from uvservo.math import checks
 
+from ._checks import as_numeric
+
 __all__ = [
     "normalize_tensor",
     "normalize_fundamental",
@@ -25,7 +27,8 @@ __all__ = [
 
 
 def _normalize(M, reference, shape: tuple[int, ...], what: str) -> np.ndarray:
-    a = checks.as_matrix(M, shape, what, finite=False, error=DegenerateGeometryError)
+    a = as_numeric(M, what, f"an array of shape {shape}")
+    a = checks.as_matrix(a, shape, what, finite=False, error=DegenerateGeometryError)
     flat = a.reshape(-1)
     # the norm finds NaN and inf as well, and costs one product
     norm = float(np.sqrt(flat @ flat))
@@ -109,7 +112,8 @@ def tensor_to_vector(T) -> np.ndarray:
     (27,) ndarray
         ``t[9 * i + 3 * j + k] = T[i, j, k]``.
     """
-    a = checks.as_matrix(T, (3, 3, 3), "trifocal tensor", finite=False, error=DegenerateGeometryError)
+    a = as_numeric(T, "trifocal tensor", "an array of shape (3, 3, 3)")
+    a = checks.as_matrix(a, (3, 3, 3), "trifocal tensor", finite=False, error=DegenerateGeometryError)
     return a.reshape(27).copy()
 
 
@@ -124,7 +128,8 @@ def vector_to_tensor(t) -> np.ndarray:
     -------
     (3, 3, 3) ndarray
     """
-    a = checks.as_matrix(t, (27,), "tensor vector", finite=False, error=DegenerateGeometryError)
+    a = as_numeric(t, "tensor vector", "an array of shape (27,)")
+    a = checks.as_matrix(a, (27,), "tensor vector", finite=False, error=DegenerateGeometryError)
     return a.reshape(3, 3, 3).copy()
 
 

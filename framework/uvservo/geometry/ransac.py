@@ -142,10 +142,12 @@ def trifocal_ransac(
                 if lo is not None and (lo[0] > best_count or (lo[0] == best_count and lo[2] < best_err)):
                     best_count, best_mask, best_err, best_T = lo[0], lo[1], lo[2], [lo[3]]
                 w = best_count / n
+                miss = 1.0 - w**6
                 if w >= 1.0:
                     needed = it
-                else:
-                    needed = math.ceil(math.log(1.0 - confidence) / math.log(max(1e-300, 1.0 - w**6)))
+                elif miss < 1.0:
+                    needed = math.ceil(math.log(1.0 - confidence) / math.log(max(1e-300, miss)))
+                # else w**6 vanishes next to 1: no bound below max_iterations
     need = 6 if n == 6 else 7
     if best_count < need or not len(best_T):
         raise DegenerateGeometryError(

@@ -34,7 +34,7 @@ from scipy.linalg.lapack import dgesdd
 
 from uvservo.errors import DegenerateGeometryError
 
-from ._checks import as_point_views, check_no_duplicates, check_not_collinear
+from ._checks import MAX_COORDINATE_PX, as_point_views, check_no_duplicates, check_not_collinear
 from .normalization import normalize_tensor
 
 __all__ = ["trifocal_six_point", "six_point_cameras", "select_trifocal_solution"]
@@ -91,12 +91,16 @@ _SQRT6 = 1.0 / math.sqrt(6.0)
 def _prepare(x1, x2, x3):
     """Checked ``(3, 6, 2)`` points in canonical (coordinate-sorted) order."""
     try:
-        pts = np.array((x1, x2, x3), dtype=float)
+        pts = np.array((x1, x2, x3))
     except ValueError:
         pts = None
+    if pts is not None and pts.dtype.kind in "biuf":
+        pts = pts.astype(float, copy=False)
+    else:
+        pts = None  # text, objects, ragged: as_point_views names the argument
     if pts is None or pts.shape != (3, 6, 2):
         pts = as_point_views((x1, x2, x3), _NAMES, 6, exact=True)  # raises the precise error
-    if not math.isfinite(pts.sum()):
+    if not np.abs(pts).max() <= MAX_COORDINATE_PX:  # NaN, inf or overflowing: the precise error
         as_point_views((x1, x2, x3), _NAMES, 6, exact=True)
     keys = pts.transpose(0, 2, 1).reshape(6, 6)
     return pts.take(np.lexsort(keys[::-1]), axis=1)
