@@ -170,7 +170,9 @@ def test_record_arrays_and_summary_roundtrip(tmp_path):
         assert data[key].shape[0] == K, key
     np.testing.assert_allclose(data["t_s"], np.arange(K) * 1.0)
     np.testing.assert_allclose(data["s_goal"][:-1], np.broadcast_to(rec.s_desired, data["s_goal"][:-1].shape))
-    assert "J" not in np.load(tmp_path / "record.npz")  # only with run.record_jacobian
+    assert data["qdot"].shape == (K, 6)
+    assert data["error"].shape == data["s"].shape
+    assert "J" not in data  # only with run.record_jacobian
 
 
 def test_the_jacobian_used_at_each_step_can_be_recorded():
@@ -179,8 +181,6 @@ def test_the_jacobian_used_at_each_step_can_be_recorded():
     J = np.asarray(rec.J)
     assert J.shape == (len(rec.q), len(rec.s_desired), 6)
     assert np.all(np.isfinite(J[:-1])) and np.all(np.isnan(J[-1]))
-    assert data["qdot"].shape == (K, 6)
-    assert data["error"].shape == data["s"].shape
 
 
 def test_reference_jacobian_error_is_recorded_per_step():

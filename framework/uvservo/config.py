@@ -100,34 +100,65 @@ class RunConfig(BaseModel):
     max_iterations: int = Field(1000, gt=0)
     seed: int = 0
     dt_s: float = Field(1.0, gt=0, description="control period, seconds")
-    tolerance_px: float = Field(
-        0.01, gt=0, description="converged when every image point is within this of its goal"
+    tolerance_px: float | None = Field(
+        None,
+        gt=0,
+        description="converged when every point of the mean of the last settle_steps views is within this of its "
+        "goal; default: 0.01 px without image noise, else from the noise measured at teaching",
     )
-    settle_steps: int = Field(
-        1, ge=1, description="consecutive steps within tolerance needed to declare convergence"
+    settle_steps: int | None = Field(
+        None,
+        ge=1,
+        description="views averaged by the convergence test; default: 1 without image noise, else 10",
+    )
+    noise_frames: int = Field(
+        10,
+        ge=0,
+        description="frames taken standing still at the start to measure the image noise (0: assume none); the "
+        "measured noise sets every setting below left at its default",
     )
     diverge_factor: float = Field(
         50.0, gt=1, description="diverged when the feature error exceeds this times its initial value"
     )
-    exploration_step_rad: float = Field(
-        1e-3, gt=0, description="joint displacement of each orthogonal exploratory motion"
+    exploration_step_rad: float | None = Field(
+        None,
+        gt=0,
+        description="joint displacement of each orthogonal exploratory motion; default: 1e-3 rad (the paper's small "
+        "motion) without image noise, else 0.1 rad per px of noise, at most 0.05 rad",
     )
     exploration: Literal["central", "forward"] = Field(
         "central", description="finite differences of the exploratory motions: forward (eq. 8) or central"
     )
-    exploration_frames: int = Field(
-        1, ge=1, description="frames averaged at every exploratory pose (pixel noise falls as 1/sqrt(frames))"
+    exploration_frames: int | None = Field(
+        None,
+        ge=1,
+        description="frames averaged at every exploratory pose (pixel noise falls as 1/sqrt(frames)); default: 1 "
+        "without image noise, else 10",
     )
-    teach_frames: int = Field(
-        1, ge=1, description="frames averaged for each teaching view (initial, desired, auxiliary): the robot stands still there"
+    teach_frames: int | None = Field(
+        None,
+        ge=1,
+        description="frames averaged (robustly) for each teaching view (initial, desired, auxiliary), standing still; "
+        "default: 1 without image noise, else enough to bring the noise of the average to 0.07 px (at most 200)",
     )
     teach_baseline_rad: float = Field(
         0.05,
         ge=0,
         description="joint displacement of the auxiliary teaching views about the desired configuration (0: none)",
     )
+    max_explorations: int | None = Field(
+        3,
+        ge=1,
+        description="exploration episodes a run may spend in the loop, the first one included; later requests "
+        "of the estimator are declined (and counted); 'none': no cap",
+    )
     explore_on_error_growth: bool = Field(
         False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
+    )
+    whiten_features: bool = Field(
+        True,
+        description="with image noise, the loop works in feature coordinates whitened by the feature noise "
+        "covariance measured at teaching: the Moore-Penrose law on them is the minimum-variance law",
     )
     path: Literal["none", "image-spiral"] = Field(
         "none",

@@ -261,6 +261,13 @@ class JacobianEstimator(Component):
         no usable estimate yet.
         """
 
+    def set_noise(self, feature_noise: np.ndarray) -> None:
+        """The standard deviation ``(M,)`` of each feature of one frame, measured at teaching (zeros: no noise).
+
+        Called after :meth:`reset`. Estimators use it to weigh samples and to
+        judge predictions against the noise; the default ignores it.
+        """
+
     def needs_exploration(self, q: np.ndarray) -> bool:
         """Whether the estimator asks for orthogonal exploratory motions at ``q``."""
         return False

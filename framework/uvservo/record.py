@@ -34,7 +34,7 @@ STATUSES = (
 #: per-step lists, one entry per observed step
 _PER_STEP = ("t_s", "q", "s", "s_goal", "error", "points", "qdot", "J", "step_time_s", "nu", "path_t")
 #: event lists: the steps at which something happened
-_EVENTS = ("explorations",)
+_EVENTS = ("explorations", "declined_explorations")
 #: values fixed at teaching
 _TAUGHT = ("s_desired", "q_start", "q_desired", "points_initial", "points_desired", "ids")
 
@@ -62,6 +62,8 @@ class ServoRecord:
     traceback: str = ""  # of a component_error
     iterations: int = 0  # control commands sent
     exploratory_travel_rad: float = 0.0  # joint travel spent in exploratory motions, sum of |dq|
+    noise_px: float = float("nan")  # image noise measured at teaching, px
+    settings: dict[str, Any] | None = None  # the loop's settings, resolved from run and the measured noise
     t_s: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     s: list[np.ndarray] = field(default_factory=list)
@@ -73,6 +75,7 @@ class ServoRecord:
     step_time_s: list[float] = field(default_factory=list)
     nu: list[float] = field(default_factory=list)
     explorations: list[int] = field(default_factory=list)
+    declined_explorations: list[int] = field(default_factory=list)  # requests past run.max_explorations
     path_t: list[float] = field(default_factory=list)
     s_desired: np.ndarray | None = None
     q_start: np.ndarray | None = None
@@ -125,7 +128,10 @@ class ServoRecord:
             "points_left_image": self.points_left_image,
             "mean_step_time_s": self.mean_step_time_s,
             "explorations": len(self.explorations),
+            "declined_explorations": len(self.declined_explorations),
             "exploratory_travel_rad": self.exploratory_travel_rad,
+            "image_noise_px": self.noise_px,
+            "settings": self.settings,
         }
         measured = [v for v in self.nu if np.isfinite(v)]
         if measured:

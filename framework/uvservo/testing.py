@@ -34,8 +34,8 @@ from uvservo.config import validate_component_params
 from uvservo.errors import ConfigError, JointLimitError, LostFeaturesError, RegistryError, ServoFault, UvservoError
 from uvservo.interfaces import INTERFACES, Component, ImagePoints, Observation
 from uvservo.kinds import kind_of
-from uvservo.math.projection import intrinsic_matrix, project_points
-from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
+from uvservo.geometry.synthetic import synthetic_views
+from uvservo.math.projection import project_points
 from uvservo.math.transforms import euler_xyz_deg, make_transform
 from uvservo.sim import Scene, SimulatedCamera, SimulatedRobot
 
@@ -331,31 +331,6 @@ def check_extractor_output(kind: str, cls) -> None:
 
 
 # ----------------------------------------------------------------- features
-
-
-def synthetic_views(motion: float = 1.0, noise_px: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
-    """Three views of the default 6-point target from known cameras.
-
-    Returns ``initial``, ``current``, ``desired`` point sets ``(6, 2)``, a
-    list of ``auxiliary`` teaching views about the desired pose, and the
-    poses (``T_current``, ``T_desired``), intrinsics ``K`` and points ``X``. ``motion`` scales the motion
-    from the initial to the desired camera; the current camera lies between.
-    """
-    K = intrinsic_matrix(800.0, 500.0, 500.0)
-    X = DEFAULT_TARGET_POINTS_M
-    T_d = make_transform(euler_xyz_deg([-10 * motion, 8 * motion, 25 * motion]), np.array([0.06, -0.04, 0.12]) * motion)
-    T_c = make_transform(euler_xyz_deg([-4 * motion, 5 * motion, 10 * motion]), np.array([0.03, -0.01, 0.05]) * motion)
-    rng = np.random.default_rng(seed)
-    views = {}
-    for name, T in (("initial", np.eye(4)), ("current", T_c), ("desired", T_d)):
-        views[name] = project_points(K, T, X) + rng.normal(0.0, noise_px, (len(X), 2)) * (noise_px > 0)
-    # teaching views about the desired pose, as the harness takes them
-    views["auxiliary"] = []
-    for k in range(6):
-        dT = make_transform(euler_xyz_deg(rng.normal(0.0, 2.0, 3)), rng.normal(0.0, 0.02, 3))
-        views["auxiliary"].append(project_points(K, T_d @ dT, X))
-    views["T_current"], views["T_desired"], views["K"], views["X"] = T_c, T_d, K, X
-    return views
 
 
 def _feature_at(feature, views, T) -> np.ndarray:

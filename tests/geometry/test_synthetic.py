@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from uvservo import testing
 from uvservo.geometry.synthetic import (
     PAPER_K,
     PAPER_POINTS,
@@ -17,19 +16,6 @@ from uvservo.geometry.synthetic import (
     synthetic_views,
 )
 from uvservo.math.transforms import euler_xyz_deg, make_transform
-
-
-@pytest.mark.parametrize("args", [(), (0.5,), (1.0, 0.3, 4), (2.0, 0.0, 7), (-1.0, 1.5, 123)])
-def test_synthetic_views_are_the_conformance_kits(args):
-    # bit for bit, so that the kit can take its views from here
-    ours, kit = synthetic_views(*args), testing.synthetic_views(*args)
-    assert list(ours) == list(kit)
-    for key, value in kit.items():
-        if key == "auxiliary":
-            assert len(ours[key]) == len(value)
-            assert all(np.array_equal(a, b) for a, b in zip(ours[key], value))
-        else:
-            assert np.array_equal(ours[key], value), key
 
 
 def test_camera_and_pose_views_agree():

@@ -195,6 +195,22 @@ class JacobianHealth:
             max_condition=config.health_max_condition,
         )
 
+    def set_noise(self, feature_noise: np.ndarray | None) -> None:
+        """Judge predictions against the feature noise ``(M,)`` of one sample (None or zeros: noise-free).
+
+        A sample difference then carries noise of energy ``2 sum(noise^2)``:
+        the prediction error counts only the residual energy beyond it (with a
+        three-sigma margin), relative to the difference's energy beyond it,
+        and a difference whose energy does not clear the noise is not judged.
+        """
+        noise = None if feature_noise is None else np.asarray(feature_noise, dtype=float)
+        if noise is None or not np.any(noise > 0):
+            self._noise_energy = None
+            return
+        var = 2.0 * noise**2
+        self._noise_energy = float(var.sum())
+        self._noise_margin = 3.0 * math.sqrt(2.0 * float((var**2).sum()))
+
     def reset(self) -> None:
         """Forget everything: no good estimate, no request."""
         self.last_good: np.ndarray | None = None
@@ -204,6 +220,8 @@ class JacobianHealth:
         self.condition_streak = 0
         self.reason: str | None = None
         self.min_rank: int | None = None
+        if not hasattr(self, "_noise_energy"):
+            self._noise_energy: float | None = None
 
     def start(self, J: np.ndarray) -> None:
         """Begin from a trusted estimate ``J (M, n)`` (e.g. the exploratory Jacobian).
@@ -238,7 +256,14 @@ class JacobianHealth:
         norm = float(blas.dnrm2(ds))
         if norm <= self.min_feature_step:
             return None
-        err = _relative_error(float(blas.dnrm2(ds - J @ dq)), norm)
+        if self._noise_energy is None:
+            err = _relative_error(float(blas.dnrm2(ds - J @ dq)), norm)
+        else:
+            signal = norm * norm - self._noise_energy
+            if signal <= self._noise_margin:
+                return None
+            resid = float(blas.dnrm2(ds - J @ dq))
+            err = math.sqrt(max(0.0, resid * resid - self._noise_energy - self._noise_margin) / signal)
         self.last_error = err
         if self.max_relative_error is None:
             return err

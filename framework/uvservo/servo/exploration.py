@@ -7,10 +7,16 @@ from typing import Callable
 import numpy as np
 
 from uvservo.config import RunConfig
+from uvservo.errors import LostFeaturesError
 from uvservo.estimation.exploratory import exploratory_jacobian
 from uvservo.interfaces import Robot
 
+from .noise import robust_mean
+
 __all__ = ["Explorer"]
+
+#: halvings of an exploratory step that took points out of view
+_RETRIES = 3
 
 
 class Explorer:
@@ -23,6 +29,9 @@ class Explorer:
     def __init__(self, robot: Robot, run: RunConfig):
         self.robot, self.run = robot, run
         self.travel_rad = 0.0
+        #: displacement of each exploratory motion and frames averaged at each pose (set from the resolved settings)
+        self.step_rad = run.exploration_step_rad or 1e-3
+        self.frames = run.exploration_frames or 1
 
     def move_to(self, q_target: np.ndarray) -> None:
         """Drive the joints to ``q_target (n,)`` in one control period."""
@@ -48,23 +57,22 @@ class Explorer:
     ) -> np.ndarray:
         """``J (M, n)`` measured by one small motion per joint about the current q, and back.
 
-        ``measure()`` gives ``s (M,)`` where the robot stands (averaged over
-        ``run.exploration_frames``); ``on_sample(q, s)`` receives every sample
+        ``measure()`` gives ``s (M,)`` where the robot stands (robustly
+        averaged over :attr:`frames`); ``on_sample(q, s)`` receives every sample
         (e.g. an estimator's ``update``). ``count=False`` leaves the motion
         out of :attr:`travel_rad` (evaluation-only measurements).
         """
-        rc, robot = self.run, self.robot
-        frames = rc.exploration_frames
+        robot, frames = self.robot, self.frames
 
         def averaged() -> np.ndarray:
             if frames == 1:
                 return measure()
-            return np.mean([measure() for _ in range(frames)], axis=0)
+            return robust_mean([measure() for _ in range(frames)])
 
         travel = self.travel_rad
         q0 = robot.q
         s0 = averaged()
-        deltas, central = self._deltas(q0, rc.exploration_step_rad)
+        deltas, central = self._deltas(q0, self.step_rad)
 
         def at(q: np.ndarray) -> np.ndarray:
             self.move_to(q)
@@ -73,20 +81,27 @@ class Explorer:
                 on_sample(robot.q, s)
             return s
 
-        # joints next to a limit explore to one side only (forward differences)
+        # joint by joint, in order; joints next to a limit explore to one side only (forward
+        # differences); a motion that takes points out of view is retried at half the step
         J = np.empty((s0.shape[0], q0.size))
-        for use_central in (True, False):
-            joints = np.flatnonzero(central == use_central)
-            if joints.size:
+        for j in range(q0.size):
 
-                def at_joints(x: np.ndarray, joints=joints) -> np.ndarray:
-                    q = q0.copy()
-                    q[joints] = x
-                    return at(q)
+            def at_joint(x: np.ndarray, j=j) -> np.ndarray:
+                q = q0.copy()
+                q[j] = x[0]
+                return at(q)
 
-                J[:, joints] = exploratory_jacobian(
-                    at_joints, q0[joints], deltas[joints], central=use_central, s=None if use_central else s0
-                )
+            step = deltas[j]
+            for attempt in range(_RETRIES + 1):
+                try:
+                    J[:, j] = exploratory_jacobian(
+                        at_joint, q0[j : j + 1], step, central=bool(central[j]), s=None if central[j] else s0
+                    )[:, 0]
+                    break
+                except LostFeaturesError:
+                    if attempt == _RETRIES:
+                        raise
+                    step = step / 2.0
         self.move_to(q0)
         if on_sample is not None:
             on_sample(robot.q, s0)

@@ -8,6 +8,7 @@ person with a teach pendant) does not matter.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -24,6 +25,8 @@ from uvservo.interfaces import INTERFACES, Camera, ControlLaw, FeatureExtractor,
 from uvservo.record import ServoRecord
 
 from .exploration import Explorer
+from .whitening import FeatureWhitening
+from .noise import Settings, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
 from .schedule import goal_schedule
 from .sensing import Sensing
@@ -54,7 +57,12 @@ class Teaching:
     ``q_start``, ``q_desired (n,)``: joint angles read where the start and the
     goal were shown; ``points_initial``, ``points_desired (N, 2)`` and the
     point ``ids (N,)``; ``s_desired (M,)``; ``J_desired (M, n)``, measured by
-    exploratory motions at the goal.
+    exploratory motions at the goal, in the loop's feature coordinates;
+    ``settings``, resolved from the image noise measured at the start;
+    ``whitening``, the change of feature coordinates the loop works in (None
+    without noise); ``feature_noise (M,)``, the standard deviation of each
+    feature of one frame in those coordinates; ``goal_samples``, the
+    exploratory samples ``(q (K, n), s (K, M))`` taken about the goal.
     """
 
     q_start: np.ndarray
@@ -64,15 +72,27 @@ class Teaching:
     ids: np.ndarray
     s_desired: np.ndarray
     J_desired: np.ndarray
+    settings: Settings
+    feature_noise: np.ndarray
+    goal_samples: tuple[np.ndarray, np.ndarray] | None = None
+    whitening: FeatureWhitening | None = None
+    s_desired_loop: np.ndarray | None = None
+
+    def loop_features(self, s: np.ndarray) -> np.ndarray:
+        """``s (M,)`` in the loop's coordinates (whitened when noise was measured)."""
+        return s if self.whitening is None else self.whitening(s)
 
 
 @dataclass(frozen=True)
 class StartView:
-    """The start as shown: joint angles and the initial view."""
+    """The start as shown: joint angles, the initial view, the still frames it was averaged from, and the settings
+    resolved from the noise measured in them."""
 
     q: np.ndarray
     points: np.ndarray
     ids: np.ndarray
+    frames: tuple[np.ndarray, ...]
+    settings: Settings
 
 
 def guarded(record: ServoRecord, robot: Robot, fn: Callable[[], T], during: str | None = None) -> tuple[bool, T | None]:
@@ -144,25 +164,64 @@ class Servo:
 
     # ------------------------------------------------------------ teaching
     def teach_start(self) -> StartView:
-        """Take the initial view where the robot stands; starts a run (forgets earlier teaching)."""
+        """Take the initial view where the robot stands and measure the image noise; starts a run.
+
+        ``run.noise_frames`` still frames give the noise; the settings left at
+        their defaults follow from it; ``teach_frames`` of them (more are taken
+        if needed) are averaged into the initial view.
+        """
+        rc = self.run_config
         self.sensing.reset()
         self.control.reset()
         self.explorer.travel_rad = 0.0
-        points = self.sensing.still_points(self.run_config.teach_frames)
+        frames = self.sensing.frames(max(rc.noise_frames, 1))
+        settings = Settings.resolve(rc, pixel_noise(frames) if rc.noise_frames >= 2 else 0.0, len(frames[0]))
+        frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
+        points = robust_mean(frames[: settings.teach_frames])
         _check_visible(points, self.sensing.ids, "initial")
-        return StartView(self.robot.q, points, self.sensing.ids)
+        self.explorer.step_rad, self.explorer.frames = settings.exploration_step_rad, settings.exploration_frames
+        return StartView(self.robot.q, points, self.sensing.ids, tuple(frames), settings)
 
     def teach_goal(self, start: StartView) -> Teaching:
         """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
-        rc = self.run_config
-        still = lambda: self.sensing.still_points(rc.teach_frames)  # noqa: E731
+        settings = start.settings
+        still = lambda: self.sensing.still_points(settings.teach_frames)  # noqa: E731
         q_desired = self.robot.q
-        points_desired = still()
+        desired_frames = self.sensing.frames(settings.teach_frames)
+        points_desired = robust_mean(desired_frames)
         _check_visible(points_desired, self.sensing.ids, "desired")
-        auxiliary = self.explorer.views(still, rc.teach_baseline_rad)
-        s_desired = np.asarray(self.feature.start(start.points, points_desired, auxiliary), dtype=float)
-        J_desired = self.explorer.jacobian(lambda: self.feature.compute(start.points, self.sensing.points(), points_desired))
-        return Teaching(start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired)
+        auxiliary = self.explorer.views(still, self.run_config.teach_baseline_rad)
+        feature = self.feature
+        s_desired = np.asarray(feature.start(start.points, points_desired, auxiliary), dtype=float)
+        noise = np.zeros_like(s_desired)
+        whitening = None
+        if settings.noise_px > 0:
+            groups = [
+                np.array([feature.compute(start.points, f, points_desired) for f in frames])
+                for frames in (start.frames, desired_frames)
+                if len(frames) >= 2
+            ]
+            centred = np.concatenate([g - robust_mean(g) for g in groups])
+            if self.run_config.whiten_features:
+                whitening = FeatureWhitening.from_samples(centred)
+            noise = feature_noise(centred if whitening is None else centred @ whitening.L.T)
+            # the goal as the loop will see it: the mean of single-frame features at the goal, which
+            # carries the same noise-induced bias as every feature of the loop (the features are not
+            # linear in the points), so that the loop settles where the goal's frames were taken
+            s_goal_frames = robust_mean(groups[-1]) if len(desired_frames) >= 2 else s_desired
+        else:
+            s_goal_frames = s_desired
+        to_loop = (lambda s: s) if whitening is None else whitening
+        samples: list[tuple[np.ndarray, np.ndarray]] = []
+        J_desired = self.explorer.jacobian(
+            lambda: to_loop(feature.compute(start.points, self.sensing.points(), points_desired)),
+            on_sample=lambda q, s: samples.append((q, s)),
+        )
+        goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
+        return Teaching(
+            start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
+            goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
+        )
 
     # ------------------------------------------------------------ the loop
     def run(
@@ -184,6 +243,8 @@ class Servo:
         record.q_start, record.q_desired = teaching.q_start, teaching.q_desired
         record.points_initial, record.points_desired = teaching.points_initial, teaching.points_desired
         record.ids, record.s_desired = teaching.ids, teaching.s_desired
+        record.noise_px = teaching.settings.noise_px
+        record.settings = dataclasses.asdict(teaching.settings)
         progress = Progress.on_terminal(self.run_config.max_iterations, self.run_config.progress)
         try:
             if guarded(record, self.robot, lambda: self._loop(teaching, record, on_step, progress))[0]:
@@ -201,11 +262,16 @@ class Servo:
         n = robot.n_joints
         limits = robot.joint_limits
         estimator.reset(n, s_d.shape[0])
-        stop = StopRules(rc)
+        estimator.set_noise(teaching.feature_noise)
+        if teaching.goal_samples is not None and hasattr(estimator, "add_reference_samples"):
+            estimator.add_reference_samples(*teaching.goal_samples)
+        stop = StopRules(rc, teaching.settings.tolerance_px, teaching.settings.settle_steps)
         previous = np.inf
 
+        to_loop = teaching.loop_features
+
         def measure() -> np.ndarray:
-            return feature.compute(p_i, sensing.points(), p_d)
+            return to_loop(feature.compute(p_i, sensing.points(), p_d))
 
         goal = goal_schedule(feature, p_i, p_d, s_d, rc)
         for k in range(rc.max_iterations + 1):
@@ -226,30 +292,33 @@ class Servo:
             record.s.append(s)
             record.error.append(e)
             enorm = math.sqrt(float(e @ e))
-            d = points - p_d
-            pixel_error = float(np.sqrt(np.einsum("ij,ij->i", d, d).max()))
-            if progress:
-                progress.show(k, enorm, pixel_error)
             s_target = goal.advance(points, s)
             record.s_goal.append(s_target)
             record.path_t.append(goal.t)
-            ended = stop.check(k, enorm, pixel_error, goal.done)
+            ended = stop.check(k, enorm, points, p_d, goal.done)
+            if progress:
+                progress.show(k, enorm, stop.image_error_px)
             if ended:
                 record.status, record.reason = ended
                 return
-            estimator.update(q, s)
+            s_loop = to_loop(s)
+            estimator.update(q, s_loop)
             grew = rc.explore_on_error_growth and k > 0 and enorm > previous
             previous = enorm
             if grew or estimator.needs_exploration(q):
-                J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
-                estimator.initialize(q, s, J_r)
-                record.explorations.append(k)
+                if rc.max_explorations is None or len(record.explorations) < rc.max_explorations:
+                    J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
+                    estimator.initialize(q, s_loop, J_r)
+                    record.explorations.append(k)
+                else:
+                    record.declined_explorations.append(k)
             J = estimator.jacobian(q)
             if rc.record_jacobian:
                 record.J.append(J)
             if rc.record_reference_jacobian:
                 record.nu.append(jacobian_error(self.explorer.jacobian(measure, count=False), J))
-            qdot = self.control.velocity(s, s_target, J, J_d)
+            target = teaching.s_desired_loop if goal.done and teaching.s_desired_loop is not None else to_loop(s_target)
+            qdot = self.control.velocity(s_loop, target, J, J_d)
             if qdot.shape == (n,) and np.isfinite(qdot).all():
                 qdot = self.control.constrain(q, qdot, limits, rc.dt_s)
             if qdot.shape != (n,) or not np.isfinite(qdot).all():

@@ -6,6 +6,8 @@ import numpy as np
 
 from uvservo.interfaces import Camera, FeatureExtractor, ImagePoints, Observation
 
+from .noise import robust_mean
+
 __all__ = ["Sensing"]
 
 
@@ -37,8 +39,12 @@ class Sensing:
             self.ids = np.array(found.ids, dtype=int)
         return found.aligned(self.ids)
 
+    def frames(self, count: int) -> list[np.ndarray]:
+        """``count`` captures taken standing still."""
+        return [self.points() for _ in range(count)]
+
     def still_points(self, frames: int) -> np.ndarray:
-        """Points averaged over ``frames`` captures taken standing still."""
+        """Points of ``frames`` captures taken standing still, robustly averaged."""
         if frames == 1:
             return self.points()
-        return np.mean([self.points() for _ in range(frames)], axis=0)
+        return robust_mean(self.frames(frames))

@@ -9,12 +9,12 @@ from uvservo.interfaces import Observation
 from uvservo.sim import Scene
 from uvservo.math.projection import project_points
 
-from ._model import PinholeModelCamera, PinholeModelConfig
+from ._model import OutlierConfig, PinholeModelCamera
 
 __all__ = ["PinholeCamera", "PinholeCameraConfig"]
 
 
-class PinholeCameraConfig(PinholeModelConfig):
+class PinholeCameraConfig(OutlierConfig):
     noise_std_px: float = Field(0.0, ge=0, description="std of Gaussian pixel noise added to every point")
 
 
@@ -22,7 +22,8 @@ class PinholeCamera(PinholeModelCamera):
     """Projects points with ``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``.
 
     Points outside the image or behind the camera are reported missing (NaN).
-    Noise is drawn from a generator seeded by :meth:`reseed`.
+    Noise and outliers (``outlier_fraction``: a point replaced by a uniformly
+    random image location) are drawn from generators seeded by :meth:`reseed`.
     """
 
     Config = PinholeCameraConfig
@@ -32,6 +33,7 @@ class PinholeCamera(PinholeModelCamera):
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
         if c.noise_std_px > 0:
             xy = xy + self._rng.normal(0.0, c.noise_std_px, xy.shape)
+        xy = self._with_outliers(xy)
         outside = ((xy < 0.0) | (xy > self._size)).any(axis=1)
         if outside.any():
             xy[outside] = np.nan

@@ -17,7 +17,7 @@ from uvservo.interfaces import Observation
 from uvservo.sim import Scene
 from uvservo.math.projection import project_points
 
-from ._model import PinholeModelCamera, PinholeModelConfig
+from ._model import OutlierConfig, PinholeModelCamera
 
 __all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level", "marker_levels"]
 
@@ -41,7 +41,7 @@ def marker_levels(ids: np.ndarray, first_level: int, level_step: int, camera: st
     return levels
 
 
-class RenderedCameraConfig(PinholeModelConfig):
+class RenderedCameraConfig(OutlierConfig):
     marker_radius_px: float = Field(6.0, gt=0.5, description="radius of each marker disc")
     first_level: int = Field(250, ge=1, le=255, description="grey level of the marker of id 0 (the brightest)")
     level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
@@ -57,7 +57,8 @@ class RenderedCamera(PinholeModelCamera):
         c = self.config
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "rendered")
         image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)
-        xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
+        # an outlier is the marker drawn at a random place: a detector finds it there
+        xy = self._with_outliers(project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m))
         scale = 1 << _SHIFT
         radius = int(round(c.marker_radius_px * scale))
         for (u, v), level in zip(xy, levels):

@@ -32,7 +32,9 @@ class SizedJacobianEstimator(JacobianEstimator):
 
     def _clear(self) -> None:
         self._J: np.ndarray | None = None
+        self._noise: np.ndarray | None = None
         self._health.reset()
+        self._health.set_noise(None)
 
     @property
     def health(self) -> JacobianHealth:
@@ -54,6 +56,13 @@ class SizedJacobianEstimator(JacobianEstimator):
             f"{type(self).__name__} has no estimate yet: call initialize(q, s, J) with the "
             "exploratory Jacobian (eq. 7-8) first"
         )
+
+    def set_noise(self, feature_noise: np.ndarray) -> None:
+        """The feature noise ``(M,)`` of one sample: predictions are judged against it (see the health tracker)."""
+        _, m = self._sizes("set_noise")
+        noise = as_vector(feature_noise, m, "feature_noise", f"{type(self).__name__}.set_noise")
+        self._noise = noise if np.any(noise > 0) else None
+        self._health.set_noise(self._noise)
 
     def needs_exploration(self, q: np.ndarray) -> bool:
         """True before :meth:`initialize` and while the health tracker requests it."""

@@ -60,6 +60,19 @@ class LeastSquaresJacobianEstimatorConfig(HealthConfig):
     min_joint_step_rad: float = Field(
         1e-9, ge=0, description="neighbours closer than this to the query, radians, carry no information"
     )
+    noisy_radius_rad: float = Field(
+        0.3,
+        gt=0,
+        description="with feature noise measured at teaching: the neighbourhood radius is the larger of this and "
+        "radius_rad (more samples average the noise out)",
+    )
+    noisy_regularization_rad2: float = Field(
+        0.1,
+        ge=0,
+        description="with feature noise measured at teaching: the Tikhonov weight is the larger of this and "
+        "regularization_rad2 (the estimate moves only as far as samples well above the noise push it); "
+        "the anchor is then 'affine', so the newest sample's noise does not enter every difference",
+    )
 
     @model_validator(mode="after")
     def _check_neighbours(self):
@@ -91,6 +104,10 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         super().__init__(config, **params)
 
     def _clear(self) -> None:
+        c = self.config
+        self._radius, self._mu, self._affine = c.radius_rad, c.regularization_rad2, c.anchor == "affine"
+        self._ref_q: np.ndarray | None = None
+        self._ref_s: np.ndarray | None = None
         self._J_explore: np.ndarray | None = None
         self._q_at: np.ndarray | None = None
         self._stale_before: int | None = None
@@ -121,19 +138,20 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         ``dq (K, n)`` and ``ds (K, M)`` are finite (checked on the way in) and
         ``prior (M, n)`` is the current or exploratory estimate.
         """
-        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self.config.regularization_rad2, fit_offset)
+        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self._mu, fit_offset)
 
     def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""
         c = self.config
         memory = self._memory
-        _, slots, dist, diff = memory._neighbourhood(q_c, c.radius_rad)
+        radius = self._radius
+        _, slots, dist, diff = memory._neighbourhood(q_c, radius)
         # ||q_c - q_p|| as the memory measured it; the query sample itself is at 0
         informative = dist > c.min_joint_step_rad
         n_informative = int(np.count_nonzero(informative))
         if n_informative < c.min_neighbours:
             return None, None
-        fit_offset = s_c is None or c.anchor == "affine"
+        fit_offset = s_c is None or self._affine
         if not fit_offset and n_informative < slots.size:
             if n_informative == slots.size - 1 and not informative[-1]:
                 # the usual case: only the query sample itself, the newest, is at ~0
@@ -143,6 +161,11 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
                 diff = diff.compress(informative, axis=0)
         dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
         ds = memory._s.take(slots, axis=0)
+        if self._ref_q is not None:
+            near = np.einsum("ij,ij->i", q_c - self._ref_q, q_c - self._ref_q) < radius**2
+            if near.any():
+                dq = np.concatenate([dq, q_c - self._ref_q[near]])
+                ds = np.concatenate([ds, self._ref_s[near]])
         # with an intercept, s_c is absorbed by it: fit to -S
         ds = np.negative(ds, out=ds) if s_c is None else np.subtract(s_c, ds, out=ds)
         prior = self._J if c.prior == "previous" else self._J_explore
@@ -198,6 +221,25 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         if J_here is None or jacobian_validity(J_here, min_rank=self._health.min_rank) is not None:
             return self._J.copy()
         return J_here
+
+    def set_noise(self, feature_noise: np.ndarray) -> None:
+        """The feature noise ``(M,)`` of one sample; nonzero noise widens the fit (``noisy_*`` settings)."""
+        super().set_noise(feature_noise)
+        c = self.config
+        if self._noise is None:
+            self._radius, self._mu, self._affine = c.radius_rad, c.regularization_rad2, c.anchor == "affine"
+        else:
+            self._radius = max(c.radius_rad, c.noisy_radius_rad)
+            self._mu = max(c.regularization_rad2, c.noisy_regularization_rad2)
+            self._affine = True
+
+    def add_reference_samples(self, q: np.ndarray, s: np.ndarray) -> None:
+        """Samples ``q (K, n)``, ``s (K, M)`` measured at teaching (averaged frames); they join every fit within reach and are never evicted."""
+        n, m = self._sizes("add_reference_samples")
+        q = np.asarray(q, dtype=float).reshape(-1, n)
+        s = np.asarray(s, dtype=float).reshape(-1, m)
+        self._ref_q = q if self._ref_q is None else np.concatenate([self._ref_q, q])
+        self._ref_s = s if self._ref_s is None else np.concatenate([self._ref_s, s])
 
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``.

@@ -75,7 +75,7 @@ class RobustJacobianEstimator(LeastSquaresJacobianEstimator):
             1e-9,
             prior,
             prior,
-            c.regularization_rad2,
+            self._mu,
             fit_offset,
             max_scale=cap,
         )
