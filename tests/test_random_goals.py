@@ -2,7 +2,7 @@
 
 Roll about the optical axis up to 180 deg, tilt up to 20 deg, translations of
 tens of centimetres, the target in view at the goal. The reference pipeline
-(reference.toml) servos through the image-spiral path of intermediate goals
+(reference_kinematic.toml) servos through the image-spiral path of intermediate goals
 (``run.path = "image-spiral"``): straight to ``s_desired`` it converges on
 only about two thirds of these goals (the camera retreats into joint limits
 when a roll beyond 90 deg comes with a lateral translation; see the doc).
@@ -20,7 +20,7 @@ from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M, goal_in_view, random_g
 from uvservo.math.projection import intrinsic_matrix, project_points
 from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M, desired_camera_transform
 
-CONFIG = Path(__file__).resolve().parents[1] / "examples" / "configs" / "reference.toml"
+CONFIG = Path(__file__).resolve().parents[1] / "examples" / "configs" / "reference_kinematic.toml"
 OVERRIDES = ["run.progress=false"]
 #: the first 60 goals of the 200-goal sweep in docs/random_goals.md
 SEED, N_GOALS = 0, 60
