@@ -4,17 +4,35 @@ Every component has a frozen pydantic ``<Class>Config`` that forbids unknown
 keys. A pipeline config is a TOML file with one table per component (``name``
 plus that component's parameters) and the ``[scenario]`` and ``[run]`` tables.
 Validation errors name the offending key path and what was expected.
+
+Rules every config model here follows (and :class:`ComponentConfig` gives
+every component's):
+
+- numbers must be finite: ``nan`` and ``inf`` are rejected for every float
+  field, so a cap such as ``max_joint_speed_rad_s`` cannot be lifted by ``inf``;
+  a field that may be unbounded says so by allowing ``"none"`` (below);
+- ``true`` and ``false`` are accepted only where the field is a boolean: a
+  number field given ``run.max_iterations = true`` is an error, not ``1``;
+- ``"none"`` (any case) is the TOML and ``--set`` spelling of None, accepted
+  by every field whose value may be None (``estimator.health_max_relative_error
+  = "none"``, ``--set run.max_explorations=none``, ``--set run.tolerance_px=none``
+  for the default); a field that cannot be None takes ``"none"`` as a plain
+  string, e.g. ``run.path = "none"``;
+- ``scenario.rotation_deg`` angles lie in [-180, 180] degrees (rejected
+  beyond, not normalised) and ``run.seed`` is >= 0.
 """
 
 from __future__ import annotations
 
 import difflib
 import sys
+import types
+import typing
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from uvservo.errors import ConfigError, RegistryError
 
@@ -40,10 +58,59 @@ __all__ = [
 ]
 
 
-class ComponentConfig(BaseModel):
-    """Base of every component's configuration: frozen, unknown keys forbidden."""
+#: What every config model here is: frozen, unknown keys forbidden, numbers finite.
+_MODEL_CONFIG = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+
+def _admits_bool(annotation: Any) -> bool:
+    """Whether a value of ``annotation`` may be (or contain) a bool."""
+    if annotation is bool or annotation is Any:
+        return True
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return True  # a nested model validates its own fields
+    args = typing.get_args(annotation)
+    if typing.get_origin(annotation) is Literal:
+        return any(isinstance(a, bool) for a in args)
+    return any(_admits_bool(a) for a in args if a is not Ellipsis)
+
+
+def _contains_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_contains_bool(v) for v in value)
+    return False
+
+
+def _admits_none(annotation: Any) -> bool:
+    return typing.get_origin(annotation) in (typing.Union, types.UnionType) and type(None) in typing.get_args(
+        annotation
+    )
+
+
+def _check_value(cls: type[BaseModel], value: Any, info: ValidationInfo) -> Any:
+    """The rules every field follows before its own validation: see the module docstring."""
+    field = cls.model_fields.get(info.field_name or "")
+    if field is None:
+        return value
+    annotation = field.annotation
+    if isinstance(value, str) and value.strip().lower() == "none" and _admits_none(annotation):
+        return None
+    if _contains_bool(value) and not _admits_bool(annotation):
+        raise ValueError("expected a number, not a boolean (true and false are for on/off settings)")
+    return value
+
+
+class ComponentConfig(BaseModel):
+    """Base of every component's configuration: frozen, unknown keys forbidden.
+
+    Numbers must be finite; booleans are accepted only by boolean fields;
+    ``"none"`` sets a field that may be None to None.
+    """
+
+    model_config = _MODEL_CONFIG
+
+    _check_value = field_validator("*", mode="before")(classmethod(_check_value))
 
 
 class ScenarioConfig(BaseModel):
@@ -56,12 +123,15 @@ class ScenarioConfig(BaseModel):
     the initial camera frame; +z points toward the target).
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = _MODEL_CONFIG
+
+    _check_value = field_validator("*", mode="before")(classmethod(_check_value))
 
     rotation_deg: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0),
         description="rotation of the desired camera from the initial one: scipy 'xyz' Euler angles (extrinsic, about "
-        "the initial camera's x, then y, then z axis), degrees",
+        "the initial camera's x, then y, then z axis), degrees, each in [-180, 180] (rejected beyond, not "
+        "normalised)",
     )
     translation_m: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0),
@@ -76,6 +146,14 @@ class ScenarioConfig(BaseModel):
         default=None,
         description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set",
     )
+
+    @field_validator("rotation_deg")
+    @classmethod
+    def _check_rotation(cls, value):
+        bad = [a for a in value if not -180.0 <= a <= 180.0]
+        if bad:
+            raise ValueError(f"every angle must lie in [-180, 180] degrees; got {bad[0]!r}")
+        return value
 
     @field_validator("points_m")
     @classmethod
@@ -95,10 +173,12 @@ class ScenarioConfig(BaseModel):
 class RunConfig(BaseModel):
     """How the servo loop runs and when it stops."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = _MODEL_CONFIG
+
+    _check_value = field_validator("*", mode="before")(classmethod(_check_value))
 
     max_iterations: int = Field(1000, gt=0)
-    seed: int = 0
+    seed: int = Field(0, ge=0, description="seed of every random draw of the run (noise, outliers, samples)")
     dt_s: float = Field(1.0, gt=0, description="control period, seconds")
     tolerance_px: float | None = Field(
         None,
@@ -207,7 +287,7 @@ def __getattr__(name: str) -> Any:
 class PipelineConfig(BaseModel):
     """A whole pipeline: one table per component plus scenario and run."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = _MODEL_CONFIG
 
     robot: ComponentSpec
     camera: ComponentSpec
@@ -350,9 +430,22 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Pipelin
     """Read a TOML pipeline config, apply ``dotted.key=value`` overrides, validate."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"Config file '{path}' does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"Config file '{path}' is a directory; a TOML file was expected") from None
+    except OSError as err:
+        raise ConfigError(f"Config file '{path}' cannot be read: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"Config file '{path}' is not UTF-8 text (byte {err.start} is {raw[err.start:err.start + 1]!r}); "
+            "a TOML file was expected"
+        ) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"Config file '{path}' is not valid TOML: {err}") from None
     data = apply_overrides(data, overrides or [])
