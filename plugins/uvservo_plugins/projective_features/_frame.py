@@ -23,6 +23,8 @@ from uvservo.geometry.frame import ProjectiveFrame, projective_frame
 from uvservo.geometry.normalization import hartley_normalization
 from uvservo.interfaces import ProjectiveFeature
 
+from ._distinct import check_distinct_points
+
 __all__ = ["FrameFeatureConfig", "FrameFeature"]
 
 
@@ -55,6 +57,9 @@ class FrameFeature(ProjectiveFeature):
         self.selected: np.ndarray | None = None
 
     def start(self, initial, desired, auxiliary=()):
+        views = {"initial": initial, "desired": desired}
+        views.update({f"auxiliary {k}": v for k, v in enumerate(auxiliary)})
+        check_distinct_points(type(self).__name__, views, self.min_points)
         frame = projective_frame(initial, desired, auxiliary, self.config.refine_iterations)
         self.frame = frame
         self.points = frame.points
