@@ -1,0 +1,89 @@
+"""Random goals under image noise: success by pose accuracy, and exploration episodes per run.
+
+    python benchmarks/noise_goals.py [-n 200] [--noise-px 0 0.5 1] [--workers 2] [--set KEY=VALUE]
+
+Runs examples/configs/reference_kinematic.toml with only ``camera.noise_std_px``
+changed (and any ``--set``) on the seeded random goals of
+``uvservo.math.goals.sample_goals`` (seed 0), and prints per noise level: the
+runs that converged to within the pose criteria (5 mm / 0.5 deg, and
+10 mm / 1 deg from 1 px of noise on) with the points in view, the share of
+them that also spent at most 3 exploration episodes, the most episodes of a
+run, the median iterations, and the failures by status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "examples" / "configs" / "reference_kinematic.toml"
+
+
+def criteria(noise_px: float) -> tuple[float, float]:
+    """Position (mm) and rotation (deg) bounds of a success at ``noise_px``."""
+    return (10.0, 1.0) if noise_px >= 1.0 else (5.0, 0.5)
+
+
+def run_goal(job) -> dict:
+    import uvservo
+
+    config_path, overrides, rotation_deg, translation_m = job
+    config = uvservo.load_config(config_path, ["run.progress=false", *overrides])
+    scenario = uvservo.ScenarioConfig(rotation_deg=tuple(rotation_deg), translation_m=tuple(translation_m))
+    record = uvservo.Pipeline.from_config(config).run(scenario)
+    return {
+        "status": record.status,
+        "position_mm": 1e3 * record.final_position_error_m,
+        "rotation_deg": record.final_rotation_error_deg,
+        "in_view": not record.points_left_image,
+        "explorations": len(record.explorations),
+        "iterations": record.iterations,
+    }
+
+
+def main(argv=None) -> None:
+    from uvservo.math.goals import sample_goals
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-n", type=int, default=200, help="random goals (seed 0)")
+    parser.add_argument("--noise-px", type=float, nargs="+", default=[0.0, 0.5, 1.0])
+    parser.add_argument("--config", default=str(CONFIG))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args(argv)
+
+    goals = sample_goals(args.n, seed=0)
+    print(f"{Path(args.config).name}, {args.n} random goals (seed 0)\n")
+    print("| noise (px) | criteria | success | success with <= 3 episodes | most episodes | iterations (median) | failures | wall time |")
+    print("|---:|---|---:|---:|---:|---:|---|---:|")
+    for noise in args.noise_px:
+        overrides = [f"camera.noise_std_px={noise}", *args.set]
+        jobs = [(args.config, overrides, goals.rotation_deg[i].tolist(), goals.translation_m[i].tolist()) for i in range(args.n)]
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            rows = list(pool.map(run_goal, jobs, chunksize=max(1, args.n // (8 * args.workers))))
+        wall = time.perf_counter() - t0
+        pos, rot = criteria(noise)
+        ok = [r["status"] == "converged" and r["in_view"] and r["position_mm"] < pos and r["rotation_deg"] < rot for r in rows]
+        ok3 = [good and r["explorations"] <= 3 for good, r in zip(ok, rows)]
+        failures = Counter(
+            (r["status"] if r["status"] != "converged" else f"converged beyond {pos:g} mm / {rot:g} deg")
+            for good, r in zip(ok, rows)
+            if not good
+        )
+        print(
+            f"| {noise:g} | {pos:g} mm / {rot:g} deg | {sum(ok)} / {args.n} = {100 * np.mean(ok):.1f} % "
+            f"| {100 * np.mean(ok3):.1f} % | {max(r['explorations'] for r in rows)} "
+            f"| {np.median([r['iterations'] for r in rows]):.0f} "
+            f"| {', '.join(f'{k} {v}' for k, v in failures.most_common()) or '-'} | {wall:.0f} s |"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,161 @@
+"""Image noise measured at teaching, and what the servo does with it."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import uvservo
+from uvservo import RunConfig
+from uvservo.estimation.health import JacobianHealth
+from uvservo.servo.noise import Settings, convergence_tolerance_px, feature_noise, pixel_noise, robust_mean
+from uvservo.servo.whitening import FeatureWhitening
+from uvservo.sim import Scene
+
+REFERENCE = "examples/configs/reference_kinematic.toml"
+
+
+@settings(derandomize=True, max_examples=25, deadline=None)
+@given(sigma=st.floats(0.05, 3.0), frames=st.integers(10, 40), seed=st.integers(0, 2**16))
+def test_pixel_noise_recovers_the_noise_of_still_frames(sigma, frames, seed):
+    rng = np.random.default_rng(seed)
+    true = rng.uniform(0, 1000, (8, 2))
+    measured = pixel_noise(true + rng.normal(0.0, sigma, (frames, 8, 2)))
+    assert measured == pytest.approx(sigma, rel=0.35)
+
+
+def test_pixel_noise_ignores_wrong_correspondences_and_rounding():
+    rng = np.random.default_rng(1)
+    frames = rng.normal(0.0, 0.5, (20, 12, 2)) + rng.uniform(0, 1000, (12, 2))
+    wrong = rng.random((20, 12)) < 0.1
+    frames[wrong] = rng.uniform(0, 1000, (int(wrong.sum()), 2))
+    assert pixel_noise(frames) == pytest.approx(0.5, rel=0.2)
+    still = np.broadcast_to(rng.uniform(0, 1000, (6, 2)), (10, 6, 2)) + 1e-13 * rng.normal(size=(10, 6, 2))
+    assert pixel_noise(still) == 0.0
+    assert pixel_noise(still[:1]) == 0.0
+
+
+def test_robust_mean_leaves_out_outliers_and_points_missing_in_most_frames():
+    rng = np.random.default_rng(2)
+    truth = rng.uniform(0, 1000, (6, 2))
+    frames = truth + rng.normal(0.0, 0.5, (30, 6, 2))
+    frames[3, 2] = [5.0, 990.0]  # a wrong correspondence
+    frames[:20, 4] = np.nan  # point 4 mostly missing
+    mean = robust_mean(frames)
+    assert np.all(np.isnan(mean[4]))
+    ok = np.delete(np.arange(6), 4)
+    assert np.max(np.abs(mean[ok] - truth[ok])) < 0.5
+    assert np.linalg.norm(mean[2] - truth[2]) < 0.5  # the outlier did not move it
+
+
+def test_settings_follow_the_noise_unless_the_run_sets_them():
+    quiet = Settings.resolve(RunConfig(), 0.0, 6)
+    assert (quiet.tolerance_px, quiet.settle_steps, quiet.exploration_step_rad) == (0.01, 1, 1e-3)
+    assert (quiet.exploration_frames, quiet.teach_frames) == (1, 1)
+    noisy = Settings.resolve(RunConfig(), 0.5, 6)
+    assert noisy.settle_steps == 10 and noisy.exploration_frames == 10
+    assert noisy.exploration_step_rad == pytest.approx(0.05)
+    assert noisy.teach_frames == 52  # (0.5 / 0.07)^2
+    assert noisy.tolerance_px == pytest.approx(convergence_tolerance_px(0.5, 6, 10, 52))
+    assert 0.4 < noisy.tolerance_px < 1.0
+    told = Settings.resolve(RunConfig(tolerance_px=2.0, teach_frames=5, exploration_step_rad=0.01), 0.5, 6)
+    assert (told.tolerance_px, told.teach_frames, told.exploration_step_rad) == (2.0, 5, 0.01)
+
+
+def test_the_tolerance_is_met_19_times_in_20_at_the_goal():
+    rng = np.random.default_rng(3)
+    noise, n, views, teach = 0.5, 6, 10, 52
+    tol = convergence_tolerance_px(noise, n, views, teach) / 1.25  # without the margin
+    goal = rng.normal(0, noise / np.sqrt(teach), (4000, n, 2))
+    mean_view = rng.normal(0, noise / np.sqrt(views), (4000, n, 2))
+    met = np.linalg.norm(mean_view - goal, axis=2).max(axis=1) <= tol
+    assert met.mean() == pytest.approx(0.95, abs=0.015)
+
+
+def test_whitening_equalises_the_noise_and_is_none_without_noise():
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(27, 3)) * [0.05, 0.01, 0.002]
+    samples = rng.normal(size=(400, 3)) @ A.T + 1e-4 * rng.normal(size=(400, 27))
+    w = FeatureWhitening.from_samples(samples - samples.mean(axis=0))
+    C = np.cov((samples @ w.L.T).T)
+    top = np.linalg.eigvalsh(C)[-3:]
+    assert top.max() / top.min() < 1.5  # the three noisy directions weigh alike now
+    assert FeatureWhitening.from_samples(np.zeros((10, 27))) is None
+    np.testing.assert_allclose(feature_noise(np.ones((5, 4))), 0.0)
+
+
+def test_the_health_check_judges_predictions_against_the_noise():
+    health = JacobianHealth(max_relative_error=0.5, patience=1)
+    J = np.eye(3)
+    health.start(J)
+    noise = np.full(3, 0.01)
+    # a step within the noise is not judged, however wrong the prediction looks
+    health.set_noise(noise)
+    assert health.observe(J, np.zeros(3), np.array([0.02, -0.01, 0.0])) is None
+    # well above the noise, a good prediction passes and a bad one fails
+    dq = np.array([0.3, 0.0, 0.0])
+    assert health.observe(J, dq, J @ dq + 0.01) < 0.1
+    assert not health.needs_exploration
+    assert health.observe(J, dq, np.array([0.0, 0.3, 0.0])) > 0.5
+    assert health.needs_exploration
+    # without noise, the plain relative error
+    plain = JacobianHealth(max_relative_error=0.5, patience=1)
+    plain.start(J)
+    assert plain.observe(J, np.zeros(3), np.array([0.02, -0.01, 0.0])) == pytest.approx(1.0)
+
+
+def test_outliers_are_seeded_and_leave_the_pixel_noise_as_it_was():
+    scene = Scene(np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.1], [0.0, 0.1, 0.9]] * 4))
+    clean = uvservo.make("camera", "pinhole", noise_std_px=0.5)
+    dirty = uvservo.make("camera", "pinhole", noise_std_px=0.5, outlier_fraction=0.3)
+    out = []
+    for cam in (clean, dirty, dirty):
+        cam.reseed(7)
+        out.append(np.array([cam.render(np.eye(4), scene).points for _ in range(50)]))
+    np.testing.assert_array_equal(out[1], out[2])  # seeded
+    moved = np.linalg.norm(out[1] - out[0], axis=2) > 1e-9
+    assert 0.2 < moved.mean() < 0.4  # about 30 % of the points of every frame
+    np.testing.assert_array_equal(out[1][~moved], out[0][~moved])  # the others carry the same noise
+    with pytest.raises(uvservo.ConfigError, match="outlier_fraction"):
+        uvservo.make("camera", "pinhole", outlier_fraction=1.0)
+
+
+def test_noise_is_measured_at_teaching_and_recorded():
+    config = uvservo.load_config(REFERENCE, ["run.progress=false", "camera.noise_std_px=0.5"])
+    record = uvservo.Pipeline.from_config(config).run()
+    assert record.noise_px == pytest.approx(0.5, rel=0.25)
+    assert record.settings["teach_frames"] > 1 and record.settings["settle_steps"] == 10
+    summary = record.summary()
+    assert summary["image_noise_px"] == pytest.approx(record.noise_px)
+    assert summary["explorations"] == len(record.explorations) <= 3
+    assert summary["exploratory_travel_rad"] > 0
+
+
+@pytest.mark.parametrize("noise", [0.5])
+def test_f_converges_under_noise_with_at_most_three_exploration_episodes(noise):
+    config = uvservo.load_config(REFERENCE, ["run.progress=false", f"camera.noise_std_px={noise}"])
+    record = uvservo.Pipeline.from_config(config).run()
+    assert record.status == "converged", record.reason
+    assert record.final_position_error_m < 5e-3 and record.final_rotation_error_deg < 0.5
+    assert len(record.explorations) <= 3 and not record.points_left_image
+
+
+def test_requests_past_the_cap_are_declined_and_counted():
+    config = uvservo.load_config(
+        REFERENCE,
+        ["run.progress=false", "camera.noise_std_px=0.5", "run.max_explorations=1", "estimator.health_max_relative_error=0.05",
+         "run.max_iterations=60"],
+    )
+    record = uvservo.Pipeline.from_config(config).run()
+    assert record.explorations == [0]
+    assert record.declined_explorations, "a 5 % health threshold asks for exploration under noise"
+    assert record.summary()["declined_explorations"] == len(record.declined_explorations)
+
+
+def test_noise_free_runs_measure_no_noise():
+    config = uvservo.load_config("examples/configs/trifocal_b.toml", ["run.progress=false"])
+    record = uvservo.Pipeline.from_config(config).run(config.scenario)
+    assert record.noise_px == 0.0
+    assert record.settings["tolerance_px"] == 0.01 and record.settings["exploration_frames"] == 1
+    assert record.converged
+
