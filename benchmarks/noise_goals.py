@@ -1,6 +1,6 @@
 """Random goals under image noise: success by pose accuracy, and exploration episodes per run.
 
-    python benchmarks/noise_goals.py [-n 200] [--noise-px 0 0.5 1] [--workers 2] [--set KEY=VALUE]
+    python benchmarks/noise_goals.py [-n 200] [--noise-px 0 0.5 1] [--points 6] [--outliers 0] [--workers 2] [--set KEY=VALUE]
 
 Runs examples/configs/reference_kinematic.toml with only ``camera.noise_std_px``
 changed (and any ``--set``) on the seeded random goals of
@@ -33,9 +33,12 @@ def criteria(noise_px: float) -> tuple[float, float]:
 def run_goal(job) -> dict:
     import uvservo
 
-    config_path, overrides, rotation_deg, translation_m = job
+    config_path, overrides, rotation_deg, translation_m, points_m = job
     config = uvservo.load_config(config_path, ["run.progress=false", *overrides])
-    scenario = uvservo.ScenarioConfig(rotation_deg=tuple(rotation_deg), translation_m=tuple(translation_m))
+    scenario = uvservo.ScenarioConfig(
+        rotation_deg=tuple(rotation_deg), translation_m=tuple(translation_m),
+        points_m=None if points_m is None else tuple(map(tuple, points_m)),
+    )
     record = uvservo.Pipeline.from_config(config).run(scenario)
     return {
         "status": record.status,
@@ -47,6 +50,12 @@ def run_goal(job) -> dict:
     }
 
 
+def target(n: int) -> np.ndarray:
+    """A seeded target of ``n`` points about 1 m ahead of the initial camera, ``(n, 3)`` metres."""
+    rng = np.random.default_rng(5)
+    return np.column_stack([rng.uniform(-0.18, 0.18, n), rng.uniform(-0.15, 0.15, n), rng.uniform(0.85, 1.2, n)])
+
+
 def main(argv=None) -> None:
     from uvservo.math.goals import sample_goals
 
@@ -55,16 +64,23 @@ def main(argv=None) -> None:
     parser.add_argument("--noise-px", type=float, nargs="+", default=[0.0, 0.5, 1.0])
     parser.add_argument("--config", default=str(CONFIG))
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--points", type=int, default=6, help="target points: 6 (the default target) or a seeded target of this many")
+    parser.add_argument("--outliers", type=float, default=0.0, help="camera.outlier_fraction")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
 
-    goals = sample_goals(args.n, seed=0)
-    print(f"{Path(args.config).name}, {args.n} random goals (seed 0)\n")
+    points = None if args.points == 6 else target(args.points)
+    goals = sample_goals(args.n, seed=0, points_m=points)
+    print(
+        f"{Path(args.config).name}, {args.n} random goals (seed 0), {args.points} points, "
+        f"outlier fraction {args.outliers:g}\n"
+    )
     print("| noise (px) | criteria | success | success with <= 3 episodes | most episodes | iterations (median) | failures | wall time |")
     print("|---:|---|---:|---:|---:|---:|---|---:|")
     for noise in args.noise_px:
-        overrides = [f"camera.noise_std_px={noise}", *args.set]
-        jobs = [(args.config, overrides, goals.rotation_deg[i].tolist(), goals.translation_m[i].tolist()) for i in range(args.n)]
+        overrides = [f"camera.noise_std_px={noise}", f"camera.outlier_fraction={args.outliers}", *args.set]
+        pts = None if points is None else points.tolist()
+        jobs = [(args.config, overrides, goals.rotation_deg[i].tolist(), goals.translation_m[i].tolist(), pts) for i in range(args.n)]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             rows = list(pool.map(run_goal, jobs, chunksize=max(1, args.n // (8 * args.workers))))

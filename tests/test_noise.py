@@ -159,3 +159,47 @@ def test_noise_free_runs_measure_no_noise():
     assert record.settings["tolerance_px"] == 0.01 and record.settings["exploration_frames"] == 1
     assert record.converged
 
+
+
+TWELVE = np.column_stack(
+    [np.random.default_rng(5).uniform(-0.18, 0.18, 12), np.random.default_rng(6).uniform(-0.15, 0.15, 12),
+     np.random.default_rng(7).uniform(0.85, 1.2, 12)]
+)
+
+
+def test_f_converges_with_twelve_points_and_ten_percent_wrong_correspondences():
+    config = uvservo.load_config(
+        REFERENCE,
+        ["run.progress=false", "camera.noise_std_px=0.5", "camera.outlier_fraction=0.1", f"scenario.points_m={TWELVE.tolist()}"],
+    )
+    record = uvservo.Pipeline.from_config(config).run()
+    assert record.status == "converged", record.reason
+    assert record.final_position_error_m < 5e-3 and record.final_rotation_error_deg < 0.5
+    assert len(record.explorations) <= 3
+    inliers = np.asarray(record.inliers)
+    assert inliers.shape == (len(record.q), 12)
+    # about one point in ten of every frame is rejected
+    assert 0.8 < inliers.mean() < 0.97
+
+
+def test_ransac_resection_rejects_a_wrong_correspondence_that_least_squares_follows():
+    from uvservo.math.projection import intrinsic_matrix, project_points
+    from uvservo.math.transforms import euler_xyz_deg, make_transform
+
+    K = intrinsic_matrix(800.0, 500.0, 500.0)
+    poses = [make_transform(euler_xyz_deg(r), t) for r, t in
+             (([0, 0, 0], [0, 0, 0]), ([-5, 4, 20], [0.05, -0.03, 0.1]), ([-3, 2, 10], [0.02, -0.01, 0.05]))]
+    aux = [make_transform(euler_xyz_deg(r), t) @ poses[1] for r, t in (([1, 0, 0], [0.01, 0, 0]), ([0, 1, 0], [0, 0.01, 0]))]
+    views = [project_points(K, T, TWELVE) for T in poses]
+    aux_views = [project_points(K, T, TWELVE) for T in aux]
+    current = views[2].copy()
+    current[3] += [60.0, -40.0]  # a wrong correspondence
+    values = {}
+    for robust in ("ransac", "off"):
+        feature = uvservo.make("projective_feature", "trifocal", robust=robust)
+        feature.start(views[0], views[1], aux_views)
+        clean = feature.compute(views[0], views[2], views[1])
+        values[robust] = np.linalg.norm(feature.compute(views[0], current, views[1]) - clean)
+        if robust == "ransac":
+            assert feature.last_inliers.tolist() == [k != 3 for k in range(12)]
+    assert values["ransac"] < 1e-6 < 1e-3 < values["off"]

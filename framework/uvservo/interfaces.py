@@ -221,6 +221,10 @@ class ProjectiveFeature(Component):
     by :meth:`start`.
     """
 
+    #: ``(N,)`` bool, the points the last :meth:`compute` used when it rejected some as outliers (a
+    #: robust feature sets it); None when it used every visible point
+    last_inliers: np.ndarray | None = None
+
     @abstractmethod
     def compute(self, initial: np.ndarray, current: np.ndarray, desired: np.ndarray) -> np.ndarray:
         """Feature vector ``s (M,)`` of the current view.

@@ -32,7 +32,7 @@ STATUSES = (
 )
 
 #: per-step lists, one entry per observed step
-_PER_STEP = ("t_s", "q", "s", "s_goal", "error", "points", "qdot", "J", "step_time_s", "nu", "path_t")
+_PER_STEP = ("t_s", "q", "s", "s_goal", "error", "points", "inliers", "qdot", "J", "step_time_s", "nu", "path_t")
 #: event lists: the steps at which something happened
 _EVENTS = ("explorations", "declined_explorations")
 #: values fixed at teaching
@@ -47,7 +47,8 @@ class ServoRecord:
     ``t_s``, the loop time ``k dt``; ``q (n,)``; ``s (M,)``; ``s_goal (M,)``,
     the goal of that step (``s_desired``, or an intermediate goal of the
     path); ``error = s - s_desired (M,)``; ``points (N, 2)`` pixels (NaN where
-    missing); ``qdot (n,)`` the commanded velocity after that observation
+    missing); ``inliers (N,)`` bool, the points the feature used (visible, and
+    not rejected as outliers); ``qdot (n,)`` the commanded velocity after that observation
     (zero on the last step); ``J (M, n)`` the Jacobian used, when
     ``run.record_jacobian``; ``step_time_s``; ``nu`` (eq. 9) when
     ``run.record_reference_jacobian``; ``path_t``, the image-path parameter.
@@ -70,6 +71,7 @@ class ServoRecord:
     s_goal: list[np.ndarray] = field(default_factory=list)
     error: list[np.ndarray] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
+    inliers: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
     J: list[np.ndarray] = field(default_factory=list)
     step_time_s: list[float] = field(default_factory=list)
@@ -156,7 +158,7 @@ class ServoRecord:
         """
         n, M, N = self._dims()
         row_shapes = {
-            "t_s": (), "q": (n,), "s": (M,), "s_goal": (M,), "error": (M,), "points": (N, 2),
+            "t_s": (), "q": (n,), "s": (M,), "s_goal": (M,), "error": (M,), "points": (N, 2), "inliers": (N,),
             "qdot": (n,), "J": (M, n), "step_time_s": (), "nu": (), "path_t": (),
         }
         optional = {"J": "record_jacobian", "nu": "record_reference_jacobian"}
@@ -166,7 +168,8 @@ class ServoRecord:
             values = getattr(self, name)
             if name in optional and not values and not run.get(optional[name]):
                 continue
-            out[name] = np.asarray(values, dtype=float) if values else np.empty((0, *row_shapes[name]))
+            dtype = bool if name == "inliers" else float
+            out[name] = np.asarray(values, dtype=dtype) if values else np.empty((0, *row_shapes[name]), dtype=dtype)
         for name in _EVENTS:
             out[name] = np.asarray(getattr(self, name), dtype=int).reshape(-1)
         taught_shapes = {"s_desired": (0,), "q_start": (0,), "q_desired": (0,), "points_initial": (0, 2), "points_desired": (0, 2), "ids": (0,)}

@@ -284,6 +284,8 @@ class Servo:
             if on_step is not None:
                 on_step(k)
             s = feature.compute(p_i, points, p_d)
+            used = feature.last_inliers
+            record.inliers.append(np.isfinite(points).all(axis=1) if used is None else np.array(used, dtype=bool))
             if s.shape != s_d.shape or not np.isfinite(s).all():
                 raise DegenerateGeometryError(
                     f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
@@ -349,7 +351,8 @@ def _align_steps(record: ServoRecord, n: int, rc: RunConfig) -> None:
     nan = float("nan")
     pads = [(record.s, lambda: np.full(M, nan)), (record.s_goal, lambda: np.full(M, nan)),
             (record.error, lambda: np.full(M, nan)), (record.qdot, lambda: np.zeros(n)),
-            (record.step_time_s, lambda: nan), (record.path_t, lambda: nan)]
+            (record.step_time_s, lambda: nan), (record.path_t, lambda: nan),
+            (record.inliers, lambda: np.zeros(len(record.points[0]) if record.points else 0, dtype=bool))]
     if rc.record_jacobian:
         pads.append((record.J, lambda: np.full((M, n), nan)))
     if rc.record_reference_jacobian:

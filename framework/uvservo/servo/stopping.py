@@ -8,13 +8,15 @@ import numpy as np
 
 from uvservo.config import RunConfig
 
+from .noise import robust_mean
+
 __all__ = ["StopRules"]
 
 
 class StopRules:
     """The loop's stop rules, fed once per observed step.
 
-    Converged: every point of the mean of the last ``settle_steps`` views
+    Converged: every point of the (robust) mean of the last ``settle_steps`` views
     within ``tolerance_px`` of its goal, with the goal schedule at its end
     (both resolved from the measured noise unless ``run`` sets them).
     Diverged: the feature error beyond ``run.diverge_factor`` times its first
@@ -35,7 +37,8 @@ class StopRules:
         if self.e0 is None:
             self.e0 = feature_error
         self.views.append(points)
-        view = points if self.settle_steps == 1 else np.mean(self.views, axis=0)
+        # a robust mean: a wrong correspondence in one of the views does not count
+        view = points if self.settle_steps == 1 else robust_mean(np.asarray(self.views))
         d = view - desired
         image_error_px = float(np.sqrt(np.einsum("ij,ij->i", d, d).max()))
         self.image_error_px = image_error_px

@@ -29,6 +29,16 @@ __all__ = ["FrameFeatureConfig", "FrameFeature"]
 
 
 class FrameFeatureConfig(ComponentConfig):
+    robust: Literal["auto", "ransac", "off"] = Field(
+        "auto",
+        description="resection of the current camera: 'ransac' over six-point samples, rejecting wrong "
+        "correspondences in every frame; 'off': least squares over every visible point; 'auto': 'ransac' from "
+        "8 points on",
+    )
+    inlier_threshold_px: float = Field(
+        3.0, gt=0, description="RANSAC: a point reprojected farther than this from where it is seen is an outlier"
+    )
+    ransac_iterations: int = Field(200, ge=1, description="RANSAC: most six-point samples drawn per frame")
     refine_iterations: int = Field(
         10, ge=0, description="alternations of resection and triangulation when fixing the frame"
     )
@@ -52,6 +62,8 @@ class FrameFeature(ProjectiveFeature):
 
     def __init__(self, config=None, **params):
         super().__init__(config, **params)
+        self.last_inliers: np.ndarray | None = None
+        self._rng = np.random.default_rng(0)
         self.frame: ProjectiveFrame | None = None
         self.P_initial = self.P_desired = self.points = None
         self.selected: np.ndarray | None = None
@@ -60,6 +72,8 @@ class FrameFeature(ProjectiveFeature):
         views = {"initial": initial, "desired": desired}
         views.update({f"auxiliary {k}": v for k, v in enumerate(auxiliary)})
         check_distinct_points(type(self).__name__, views, self.min_points)
+        self._rng = np.random.default_rng(0)  # RANSAC samples: the same in every run
+        self.last_inliers = None
         frame = projective_frame(initial, desired, auxiliary, self.config.refine_iterations)
         self.frame = frame
         self.points = frame.points
@@ -94,7 +108,10 @@ class FrameFeature(ProjectiveFeature):
             raise ValueError(
                 f"{type(self).__name__}: expected current points of shape ({self.points.shape[0]}, 2), got {current.shape}"
             )
-        if np.isfinite(current).all():
+        all_visible = bool(np.isfinite(current).all())
+        robust = self.config.robust == "ransac" or (self.config.robust == "auto" and len(current) >= 8)
+        if all_visible and not robust:
+            self.last_inliers = None
             return self._N_current @ self.frame.camera(current)
         visible = np.isfinite(current).all(axis=1)
         if visible.sum() < self.min_points:
@@ -103,7 +120,53 @@ class FrameFeature(ProjectiveFeature):
                 f"{type(self).__name__}: points {lost} are missing; {int(visible.sum())} remain "
                 f"but at least {self.min_points} are needed"
             )
-        return self._N_current @ self.frame.camera(current, visible)
+        if not robust:
+            self.last_inliers = visible
+            return self._N_current @ self.frame.camera(current, visible)
+        P, self.last_inliers = self._ransac_camera(current, visible)
+        return self._N_current @ P
+
+    def _errors(self, P: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """Reprojection distance ``(N,)`` px of every point under camera ``P`` (inf where not seen)."""
+        h = self.frame.points @ P.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.linalg.norm(h[:, :2] / h[:, 2:3] - current, axis=1)
+        return np.where(np.isfinite(d), d, np.inf)
+
+    def _ransac_camera(self, current: np.ndarray, visible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The camera resected from the largest set of points consistent within ``inlier_threshold_px``, and that set."""
+        c = self.config
+        frame, threshold = self.frame, c.inlier_threshold_px
+        P = frame.camera(current, visible)
+        inliers = visible & (self._errors(P, current) <= threshold)
+        if inliers.sum() == visible.sum():
+            return P, inliers
+        index = np.flatnonzero(visible)
+        best, needed, k = inliers, c.ransac_iterations, 0
+        while k < min(needed, c.ransac_iterations):
+            k += 1
+            sample = np.zeros_like(visible)
+            sample[self._rng.choice(index, self.min_points, replace=False)] = True
+            try:
+                candidate = visible & (self._errors(frame.camera(current, sample), current) <= threshold)
+            except DegenerateGeometryError:
+                continue
+            if candidate.sum() > best.sum():
+                best = candidate
+                share = best.sum() / index.size
+                needed = int(np.ceil(np.log(0.01) / np.log(max(1e-12, 1.0 - share**self.min_points)))) if share < 1 else 0
+        if best.sum() < self.min_points:
+            raise DegenerateGeometryError(
+                f"{type(self).__name__}: no {self.min_points} of the {index.size} visible points agree on a camera "
+                f"within {threshold} px (best {int(best.sum())})"
+            )
+        for _ in range(2):  # refit on the consensus, then re-classify every point against the refit
+            P = frame.camera(current, best)
+            refit = visible & (self._errors(P, current) <= threshold)
+            if refit.sum() < self.min_points or np.array_equal(refit, best):
+                break
+            best = refit
+        return P, best
 
     @abstractmethod
     def values(self, P_current: np.ndarray) -> np.ndarray:
