@@ -232,6 +232,12 @@ class RunConfig(BaseModel):
         description="exploration episodes a run may spend in the loop, the first one included; later requests "
         "of the estimator are declined (and counted); 'none': no cap",
     )
+    explore_on_stall_steps: int | None = Field(
+        40,
+        ge=1,
+        description="re-measure the Jacobian by exploratory motions when the feature error has not fallen 5 % "
+        "below its best for this many steps (a stall: the estimate no longer points the way); 'none': never",
+    )
     explore_on_error_growth: bool = Field(
         False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
     )

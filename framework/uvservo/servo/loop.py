@@ -267,6 +267,7 @@ class Servo:
             estimator.add_reference_samples(*teaching.goal_samples)
         stop = StopRules(rc, teaching.settings.tolerance_px, teaching.settings.settle_steps)
         previous = np.inf
+        best, since_best = np.inf, 0
 
         to_loop = teaching.loop_features
 
@@ -307,7 +308,14 @@ class Servo:
             estimator.update(q, s_loop)
             grew = rc.explore_on_error_growth and k > 0 and enorm > previous
             previous = enorm
-            if grew or estimator.needs_exploration(q):
+            if enorm < 0.95 * best:
+                best, since_best = enorm, 0
+            else:
+                since_best += 1
+            stalled = rc.explore_on_stall_steps is not None and since_best >= rc.explore_on_stall_steps
+            if stalled:
+                since_best = 0
+            if grew or stalled or estimator.needs_exploration(q):
                 if rc.max_explorations is None or len(record.explorations) < rc.max_explorations:
                     J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
                     estimator.initialize(q, s_loop, J_r)

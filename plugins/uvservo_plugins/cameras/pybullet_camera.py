@@ -48,6 +48,14 @@ class PybulletCameraConfig(PinholeModelConfig):
     first_level: int = Field(250, ge=41, le=254, description="grey level of the marker of id 0 (the brightest)")
     level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
     far_m: float = Field(10.0, gt=0, description="far clipping distance")
+    supersampling: int = Field(
+        1,
+        ge=1,
+        le=4,
+        description="render at this many times the resolution and average the blocks: TinyRenderer does not "
+        "anti-alias, and its flat discs put centroids up to 0.18 px off the projection at 1x, 0.08 px at 2x "
+        "(at the paper's distances; render time grows with the square)",
+    )
 
 
 class PybulletCamera(PinholeModelCamera):
@@ -61,19 +69,23 @@ class PybulletCamera(PinholeModelCamera):
         self._world = world()
         # TinyRenderer's pixel centres sit half a pixel off OpenGL's (measured: markers land
         # at +0.5 px in u and -0.5 px in v); shift the principal point to put them back
+        k = c.supersampling
         K = self.K.copy()
+        K[:2] *= k  # the same view at k times the resolution: pixel (i, j) is the block k i.., k j..
         K[0, 2] -= 0.5
         K[1, 2] += 0.5
-        self._projection = opengl_projection(K, c.image_width_px, c.image_height_px, c.min_depth_m, c.far_m)
+        self._size_rendered = (c.image_width_px * k, c.image_height_px * k)
+        self._projection = opengl_projection(K, *self._size_rendered, c.min_depth_m, c.far_m)
 
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
         w = self._world
         w.place_markers(scene.points_world, levels, c.marker_radius_m)
+        width, height = self._size_rendered
         _, _, rgba, _, _ = w.p.getCameraImage(
-            c.image_width_px,
-            c.image_height_px,
+            width,
+            height,
             viewMatrix=opengl_view(T_world_cam),
             projectionMatrix=self._projection,
             shadow=0,
@@ -84,8 +96,12 @@ class PybulletCamera(PinholeModelCamera):
             flags=w.p.ER_NO_SEGMENTATION_MASK,
             physicsClientId=w.client,
         )
-        image = np.asarray(rgba, dtype=np.uint8).reshape(c.image_height_px, c.image_width_px, 4)[:, :, 0].copy()
+        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, 0].copy()
         # TinyRenderer clears to white; markers are at most first_level < 255, and flat (no
         # anti-aliasing), so the background is exactly 255 where no marker is drawn
         image[image == 255] = 0
+        k = c.supersampling
+        if k > 1:  # the mean of each k x k block: anti-aliased edges
+            blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
+            image = np.rint(blocks).astype(np.uint8)
         return Observation(image_size=self.image_size, image=image, ids=scene.ids)
