@@ -66,3 +66,17 @@ def test_f_converges_in_pybullet(mode):
     assert rec.final_rotation_error_deg < 0.1
     assert not rec.points_left_image
     assert rec.max_retreat_m < 0.25
+
+
+def test_supersampled_markers_are_within_a_tenth_of_a_pixel_of_the_projection():
+    cam = uvservo.make("cameras", "pybullet-camera", supersampling=2)
+    pinhole = uvservo.make("cameras", "pinhole")
+    blobs = uvservo.make("feature_extractors", "blobs")
+    scene = Scene(DEFAULT_TARGET_POINTS_M)
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(6):  # the paper's distances: the target about 1 m ahead, rolls of any size
+        T = make_transform(euler_xyz_deg(rng.uniform(-10, 10, 3) + [0, 0, rng.uniform(-180, 180)]), rng.uniform(-0.1, 0.1, 3) * [1, 1, 2])
+        found = blobs.extract(cam.render(T, scene))
+        worst = max(worst, float(np.max(np.linalg.norm(found.xy - pinhole.render(T, scene).points, axis=1))))
+    assert worst < 0.1
