@@ -285,8 +285,7 @@ class Servo:
             if on_step is not None:
                 on_step(k)
             s = feature.compute(p_i, points, p_d)
-            used = feature.last_inliers
-            record.inliers.append(np.isfinite(points).all(axis=1) if used is None else np.array(used, dtype=bool))
+            record.inliers.append(feature.last_inliers)  # None: every visible point (filled in at the end)
             if s.shape != s_d.shape or not np.isfinite(s).all():
                 raise DegenerateGeometryError(
                     f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
@@ -368,3 +367,6 @@ def _align_steps(record: ServoRecord, n: int, rc: RunConfig) -> None:
     for values, fill in pads:
         while len(values) < steps:
             values.append(fill())
+    for k, used in enumerate(record.inliers):
+        if used is None:
+            record.inliers[k] = np.isfinite(record.points[k]).all(axis=1)

@@ -82,6 +82,8 @@ class SimulatedCamera(ABC):
     """
 
     _mount: CameraMount | None = None
+    #: ``(4, 4)`` the true pose of the last capture (ground truth for the simulation's record)
+    last_pose: np.ndarray | None = None
 
     @abstractmethod
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
@@ -100,4 +102,5 @@ class SimulatedCamera(ABC):
             raise RuntimeError(
                 f"{type(self).__name__} is not attached to a simulated world: build a uvservo.sim.World(robot, camera, scene) first"
             )
-        return self.render(mount.camera_pose(), mount.scene)
+        self.last_pose = pose = mount.camera_pose()
+        return self.render(pose, mount.scene)

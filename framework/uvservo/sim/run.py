@@ -59,7 +59,7 @@ def simulate(
     if not ok:
         return record
     def on_step(k: int) -> None:
-        truth.T_world_cam.append(world.camera_pose())
+        truth.T_world_cam.append(servo.camera.last_pose)  # the pose of the capture the loop just made
         for observer in observers:
             observer(k, servo, world, record)
 
