@@ -106,6 +106,8 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
     def _clear(self) -> None:
         c = self.config
         self._radius, self._mu, self._affine = c.radius_rad, c.regularization_rad2, c.anchor == "affine"
+        self._ref_q: np.ndarray | None = None
+        self._ref_s: np.ndarray | None = None
         self._J_explore: np.ndarray | None = None
         self._q_at: np.ndarray | None = None
         self._stale_before: int | None = None
@@ -159,6 +161,11 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
                 diff = diff.compress(informative, axis=0)
         dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
         ds = memory._s.take(slots, axis=0)
+        if self._ref_q is not None:
+            near = np.einsum("ij,ij->i", q_c - self._ref_q, q_c - self._ref_q) < radius**2
+            if near.any():
+                dq = np.concatenate([dq, q_c - self._ref_q[near]])
+                ds = np.concatenate([ds, self._ref_s[near]])
         # with an intercept, s_c is absorbed by it: fit to -S
         ds = np.negative(ds, out=ds) if s_c is None else np.subtract(s_c, ds, out=ds)
         prior = self._J if c.prior == "previous" else self._J_explore
@@ -227,15 +234,12 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
             self._affine = True
 
     def add_reference_samples(self, q: np.ndarray, s: np.ndarray) -> None:
-        """Samples ``q (K, n)``, ``s (K, M)`` measured at teaching (averaged frames) join the memory.
-
-        The loop gives the exploratory samples about the goal: near the goal
-        the fit then rests on samples along every joint, not only on the path.
-        """
+        """Samples ``q (K, n)``, ``s (K, M)`` measured at teaching (averaged frames); they join every fit within reach and are never evicted."""
         n, m = self._sizes("add_reference_samples")
-        where = f"{type(self).__name__}.add_reference_samples"
-        for q_k, s_k in zip(np.asarray(q, dtype=float).reshape(-1, n), np.asarray(s, dtype=float).reshape(-1, m)):
-            self._memory.add(as_vector(q_k, n, "q", where), as_vector(s_k, m, "s", where))
+        q = np.asarray(q, dtype=float).reshape(-1, n)
+        s = np.asarray(s, dtype=float).reshape(-1, m)
+        self._ref_q = q if self._ref_q is None else np.concatenate([self._ref_q, q])
+        self._ref_s = s if self._ref_s is None else np.concatenate([self._ref_s, s])
 
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``.
