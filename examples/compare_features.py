@@ -51,14 +51,16 @@ FEATURES = ("trifocal", "epipolar", "homography", "image-points")
 #: what each built-in feature is, from its docstring
 FEATURE_NOTES: dict[str, str] = {
     "trifocal": (
-        "the paper's feature: the 27 elements of the trifocal tensor `T(initial, current, desired)` in pixel "
-        "coordinates, unit Frobenius norm, sign fixed by cheirality, vectorised as `T.reshape(27)` "
+        "the paper's feature: the 27 elements of the trifocal tensor `T(initial, current, desired)` in image "
+        "coordinates normalized by a similarity fixed at teaching (`feature.coordinates = \"normalized\"`, the "
+        "default; `\"pixel\"` is available), unit Frobenius norm, sign fixed by cheirality, vectorised as `T.reshape(27)` "
         "(`T[i, j, k] = T_i^{jk}`). `s_desired = T(initial, desired, desired)`, taken from the teaching frame "
         "(six points in two views do not determine it)."
     ),
     "epipolar": (
         "the two fundamental matrices and four epipoles of the pairs (initial, current) and (current, desired): "
-        "`s = [vec F(i, c), vec F(c, d), e_i(c), e_c(i), e_c(d), e_d(c)]` (30 elements), in pixels, "
+        "`s = [vec F(i, c), vec F(c, d), e_i(c), e_c(i), e_c(d), e_d(c)]` (30 elements), in the same normalized "
+        "image coordinates as `trifocal`, "
         "cheirality-signed and *not* normalised, since `F(c, d)` and the epipoles of (c, d) vanish at the goal."
     ),
     "homography": (

@@ -166,7 +166,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-n", type=int, default=200, help="number of goals (default 200)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the goal sampler (default 0)")
-    parser.add_argument("--config", default=str(REFERENCE_CONFIG), help="pipeline TOML (default: trifocal_f.toml)")
+    parser.add_argument("--config", default=str(REFERENCE_CONFIG), help=f"pipeline TOML (default: {REFERENCE_CONFIG.relative_to(REFERENCE_CONFIG.parents[2])})")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     parser.add_argument("--pivot", choices=("camera", "target"), default="camera", help="rotation pivot of the goals")
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")

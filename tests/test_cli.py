@@ -74,3 +74,44 @@ def test_describe_lists_parameters_with_defaults(capsys):
     assert "tolerance_px" in capsys.readouterr().out
     assert main(["describe", "jacobian_estimators", "brodyen"]) == 2
     assert "Did you mean 'broyden'?" in capsys.readouterr().err
+
+
+def test_lambda_is_an_alias_of_the_gain_in_toml_and_with_set(tmp_path, capsys):
+    import uvservo
+
+    as_lambda = _config(tmp_path, lambda t: t.replace("gain = 0.2", "lambda = 0.3"))
+    config = uvservo.load_config(as_lambda)
+    assert uvservo.Pipeline.from_config(config).control.config.gain == 0.3
+    # --set on a file that gives no gain
+    no_gain = tmp_path / "no_gain.toml"
+    no_gain.write_text(as_lambda.read_text().replace("lambda = 0.3\n", ""))
+    pipeline = uvservo.Pipeline.from_config(uvservo.load_config(no_gain, ["control.lambda=0.25"]))
+    assert pipeline.control.config.gain == 0.25
+    # the recorded config says gain
+    assert pipeline.resolved_config()["control"]["gain"] == 0.25 and "lambda" not in pipeline.resolved_config()["control"]
+    # both names at once is an error naming both, from the CLI too
+    assert main(["run", str(_config(tmp_path)), "--set", "control.lambda=0.3"]) == 2
+    err = capsys.readouterr().err
+    assert "'gain'" in err and "'lambda'" in err and "not both" in err
+
+
+def test_describe_lists_literal_choices_and_documents_every_scenario_field(capsys):
+    from uvservo.config import ScenarioConfig
+
+    assert main(["describe", "scenario"]) == 0
+    out = capsys.readouterr().out
+    assert "one of 'camera', 'target'" in out
+    for name, field in ScenarioConfig.model_fields.items():
+        assert name in out and field.description, name
+    assert "'xyz'" in out and "initial camera frame" in out
+    assert main(["describe", "run"]) == 0
+    assert "one of 'central', 'forward'" in capsys.readouterr().out
+    assert main(["describe", "control_laws", "proportional"]) == 0
+    out = capsys.readouterr().out
+    assert "also accepted as 'lambda'" in out and "one of 'clamp', 'scale'" in out
+
+
+def test_reproduce_and_plot_are_commands(capsys):
+    for command in ("reproduce", "plot"):
+        assert main([command, "--help"]) == 0
+        assert "usage: uvservo " + command in capsys.readouterr().out

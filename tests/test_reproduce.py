@@ -73,7 +73,6 @@ def test_reproduce_cli_rejects_an_unknown_experiment(tmp_path, capsys):
     assert "unknown experiment(s) G" in capsys.readouterr().err
 
 
-@pytest.mark.slow
 def test_full_kinematic_reproduction_matches_the_paper(tmp_path, capsys):
     out = tmp_path / "results"
     code = main(["reproduce", "--out", str(out), "--robot", "kinematic", "--workers", "2"])

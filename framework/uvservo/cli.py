@@ -175,6 +175,11 @@ def _cmd_reproduce(args) -> int:
             "pass --configs DIR (examples/configs of the uvservo repository)"
         )
     rows = reproduce(args.out, args.robot, only=args.only, nu=not args.no_nu, workers=args.workers, configs=configs)
+    if args.update_doc:
+        from uvservo.reproduce import update_doc
+
+        update_doc(args.update_doc, args.robot, rows)
+        print(f"wrote the {args.robot} table into {args.update_doc}")
     claimed = [r for r in rows if r.paper]
     print(f"{'experiment':<40} {'status':<16} {'iterations':>10}  {'paper':<10} as in paper")
     for r in rows:
@@ -216,6 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--no-nu", action="store_true", help="skip the runs that measure nu for every estimator")
     p_rep.add_argument("--workers", type=int, default=1, help="experiments run side by side in processes (default 1)")
     p_rep.add_argument("--configs", metavar="DIR", help="directory of trifocal_[b-f].toml (default: the repository's examples/configs)")
+    p_rep.add_argument("--update-doc", metavar="FILE", help="also write the table into FILE between its markers (docs/reproduction.md)")
     p_rep.set_defaults(func=_cmd_reproduce)
     return parser
 

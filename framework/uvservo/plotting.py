@@ -44,8 +44,8 @@ __all__ = [
 _INITIAL, _DESIRED, _MIDDLE = "tab:blue", "tab:red", "black"
 #: the unit of the feature MSE, by feature
 _FEATURE_UNITS = {
-    "trifocal": " (unit-norm tensor, unitless)",
-    "homography": " (unit-norm H, unitless)",
+    "trifocal": " (unitless)",
+    "homography": " (unitless)",
     "image-points": " (px^2)",
 }
 
@@ -100,8 +100,8 @@ class RunData:
         cx, cy = cam.get("principal_point_px") or (w / 2.0, h / 2.0)
         return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]]), (w, h)
 
-    def title(self) -> str:
-        """The label, and what the config varies: feature, estimator and beta."""
+    def describe(self) -> str:
+        """What the config varies (feature, estimator, beta) and how the run ended."""
         cfg = self.config
         parts = [p for p in (
             (cfg.get("feature") or {}).get("name"),
@@ -109,9 +109,12 @@ class RunData:
             f"beta = {cfg['control']['beta']:g}" if "beta" in (cfg.get("control") or {}) else None,
         ) if p]
         status = self.summary.get("status")
-        head = self.label or "run"
-        tail = f" [{', '.join(parts)}]" if parts else ""
-        return f"{head}{tail}: {status}, {self.summary.get('iterations', self.steps)} iterations" if status else head + tail
+        outcome = f"{status}, {self.summary.get('iterations', self.steps)} iterations" if status else ""
+        return ": ".join(p for p in (", ".join(parts), outcome) if p)
+
+    def title(self) -> str:
+        """The label, then :meth:`describe`."""
+        return " - ".join(p for p in (self.label or "run", self.describe()) if p)
 
 
 # ---------------------------------------------------------------- pure functions
@@ -208,9 +211,13 @@ def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
     if middle and len(T) > 2:
         k = _halfway(T)
         _draw_frustum(ax, T[k], K, size, depth, _MIDDLE, f"camera halfway along the path (step {k})")
-    if len(target):
+    cams = np.vstack([centres, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None and t.shape == (4, 4))])
+    with_target = np.vstack([cams, target]) if len(target) else cams
+    # the target is drawn when it does not shrink the cameras' path to a speck
+    show_target = len(target) and np.ptp(with_target, axis=0).max() < 2.0 * np.ptp(cams, axis=0).max()
+    if show_target:
         ax.scatter(target[:, 0], target[:, 1], target[:, 2], color="tab:green", s=14, depthshade=False, label="target points")
-    pts = np.vstack([centres, target, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None and t.shape == (4, 4))])
+    pts = with_target if show_target else cams
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
     ax.set_xlim(mid[0] - half, mid[0] + half)
@@ -220,7 +227,7 @@ def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title("camera path (world frame); thick edge = image top")
+    ax.set_title("camera path (world frame); thick edge = image top" + ("" if show_target else "\n(target out of the box)"), fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
 
 
@@ -261,9 +268,10 @@ def _explorations(ax, run: RunData) -> None:
 def feature_error_panel(ax, run: RunData) -> None:
     """Mean square of ``s - s*`` per iteration, log scale; also to the path's intermediate goal when it has one."""
     a = run.arrays
-    ax.set_title("feature error")
+    name = (run.config.get("feature") or {}).get("name")
+    ax.set_title(f"feature error: mean square of s - s* over the {name or 'feature'} elements", fontsize=10)
     ax.set_xlabel("iteration k")
-    ax.set_ylabel("mean (s - s*)^2" + _FEATURE_UNITS.get((run.config.get("feature") or {}).get("name"), ""))
+    ax.set_ylabel("mean (s - s*)^2" + _FEATURE_UNITS.get(name, ""))
     err = a.get("error")
     if err is None or len(err) == 0:
         _no_data(ax, "no features recorded")
@@ -275,7 +283,7 @@ def feature_error_panel(ax, run: RunData) -> None:
     if s is not None and sg is not None and len(sg) and np.nanmax(np.abs(sg - (s - err))) > 1e-12:
         ax.semilogy(k, feature_mse(s - sg), color="tab:gray", lw=1.0, ls="--", label="to the path's intermediate goal")
     _explorations(ax, run)
-    ax.grid(True, which="both", alpha=0.3)
+    ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=7)
 
 
@@ -296,12 +304,12 @@ def joint_panel(ax, run: RunData) -> None:
             ax.axhline(qd[j], color=line.get_color(), lw=0.7, ls="--")
     ax.plot([], [], color="0.4", lw=0.7, ls="--", label="desired")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="best")
 
 
 def run_figure(run: RunData, title: str | None = None):
     """The paper's Figs. 3-8 for one run: camera path, image trajectories, feature MSE, joint angles."""
-    fig = _figure(12.0, 10.0, left=0.07, right=0.97, bottom=0.06, top=0.93, wspace=0.22, hspace=0.25)
+    fig = _figure(12.0, 10.5, left=0.07, right=0.97, bottom=0.06, top=0.87, wspace=0.22, hspace=0.28)
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     camera_path_panel(ax3, run)
     image_panel(fig.add_subplot(2, 2, 2), run)

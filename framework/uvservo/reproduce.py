@@ -48,6 +48,9 @@ __all__ = [
     "write_figures",
     "markdown_summary",
     "csv_summary",
+    "doc_table",
+    "doc_markers",
+    "update_doc",
 ]
 
 CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
@@ -117,6 +120,11 @@ ROBOTS: dict[str, tuple[str, ...]] = {
 }
 
 
+#: overrides of the nu runs by robot: on PyBullet every step renders 13 images (the step's and the reference
+#: Jacobian's), so the nu runs stop after 200 iterations
+NU_ROBOT_OVERRIDES: dict[str, tuple[str, ...]] = {"kinematic": (), "pybullet": ("run.max_iterations=200",)}
+
+
 def experiments(nu: bool = True) -> list[Experiment]:
     """The runs of the reproduction: :data:`EXPERIMENTS`, then F with nu recorded for each of :data:`NU_ESTIMATORS`."""
     out = list(EXPERIMENTS)
@@ -164,7 +172,8 @@ class Row:
 def _overrides(exp: Experiment, robot: str) -> list[str]:
     if robot not in ROBOTS:
         raise ConfigError(f"reproduce --robot must be one of {', '.join(ROBOTS)}; got '{robot}'")
-    return ["run.progress=false", *ROBOTS[robot], *exp.overrides]
+    extra = NU_ROBOT_OVERRIDES.get(robot, ()) if exp.key.startswith("nu_") else ()
+    return ["run.progress=false", *ROBOTS[robot], *exp.overrides, *extra]
 
 
 def _number(value) -> float:
@@ -365,7 +374,7 @@ def write_figures(out: str | Path, todo: Sequence[Experiment], robot: str = "kin
         run = runs.get(exp.key)
         if run is None or exp.key not in _FIGURE_NUMBER:
             continue
-        fig = run_figure(run, f"{exp.label} ({exp.figure}; {where}): {run.title().split(': ', 1)[-1]}")
+        fig = run_figure(run, f"{exp.label} (cf. the paper's {exp.figure})\n{where}; {run.describe()}")
         paths += save_figure(fig, fig_dir, f"fig{_FIGURE_NUMBER[exp.key]}_{exp.key}")
     if "D" in runs:
         paths += save_figure(
@@ -378,7 +387,7 @@ def write_figures(out: str | Path, todo: Sequence[Experiment], robot: str = "kin
             image_comparison_figure(
                 [runs["D_beta0.1"], runs["D_beta0.9"]],
                 ["beta = 0.1", "beta = 0.9"],
-                f"Fig. 6: image trajectories of D for two values of beta ({where})",
+                f"Fig. 6: image trajectories of D for two values of beta ({where}; joint speed capped at 0.2 rad/s)",
             ),
             fig_dir,
             "fig6_beta_comparison",
@@ -456,3 +465,36 @@ def csv_summary(rows: Sequence[Row]) -> str:
     for r in rows:
         writer.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(r).items()})
     return buf.getvalue()
+
+
+#: the table of docs/reproduction.md: the deterministic columns (no wall time)
+_DOC_COLUMNS = tuple(c for c in _COLUMNS if c[1] not in ("wall_time_s", "figure"))
+
+
+def doc_table(rows: Sequence[Row]) -> str:
+    """The summary table without the wall time, as docs/reproduction.md shows it (the same on every run)."""
+    lines = ["| " + " | ".join(h for h, _, _ in _DOC_COLUMNS) + " |",
+             "|" + "|".join("---:" if spec not in ("s", "b") else "---" for _, _, spec in _DOC_COLUMNS) + "|"]
+    status = [a for _, a, _ in _DOC_COLUMNS].index("status")
+    for r in rows:
+        cells = [_cell(getattr(r, attr), spec) for _, attr, spec in _DOC_COLUMNS]
+        if not r.converged:
+            cells[status] = f"**{cells[status]}**"
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def doc_markers(robot: str) -> tuple[str, str]:
+    return f"<!-- uvservo reproduce --robot {robot}: begin -->", f"<!-- uvservo reproduce --robot {robot}: end -->"
+
+
+def update_doc(path: str | Path, robot: str, rows: Sequence[Row]) -> None:
+    """Replace the table between the ``robot``'s markers in the Markdown file ``path`` with :func:`doc_table`."""
+    path = Path(path)
+    text = path.read_text()
+    begin, end = doc_markers(robot)
+    if begin not in text or end not in text:
+        raise ConfigError(f"{path} has no '{begin}' ... '{end}' block to write the {robot} table into")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    path.write_text(f"{head}{begin}\n{doc_table(rows)}\n{end}{tail}")
