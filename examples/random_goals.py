@@ -27,7 +27,7 @@ import numpy as np
 import uvservo
 from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M, sample_goals
 
-REFERENCE_CONFIG = Path(__file__).resolve().parent / "configs" / "reference.toml"
+REFERENCE_CONFIG = Path(__file__).resolve().parent / "configs" / "reference_kinematic.toml"
 #: a converged run must also keep its points in view and retreat less than this
 MAX_RETREAT_M = 0.25
 

@@ -84,14 +84,14 @@ def test_random_goals_doc_names_the_goals_the_test_runs():
 
 def test_random_goals_help_names_the_default_config():
     script = _script("examples/random_goals.py")
-    assert script.REFERENCE_CONFIG.name == "reference.toml"
+    assert script.REFERENCE_CONFIG.name == "reference_kinematic.toml"
     import contextlib
     import io
 
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
         script.main(["--help"])
-    assert "reference.toml" in out.getvalue() and "trifocal_f.toml" not in out.getvalue()
+    assert "reference_kinematic.toml" in out.getvalue() and "trifocal_f.toml" not in out.getvalue()
 
 
 def test_features_doc_says_what_the_default_coordinates_are():

@@ -96,10 +96,10 @@ def test_f_converges_on_rendered_images():
 
 def test_pure_rotation_goal_is_rejected_with_the_reason():
     """Coincident initial and desired centres: the three-view features are undetermined."""
-    rec = run_config("reference", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]")
+    rec = run_config("reference_kinematic", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]")
     assert rec.status == "degenerate_geometry"
     assert "pure rotation" in rec.reason and rec.iterations == 0
     # image points do not need the frame
-    rec = run_config("reference", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]",
+    rec = run_config("reference_kinematic", "scenario.translation_m=[0, 0, 0]", "scenario.rotation_deg=[0, 0, 30]",
                      "feature.name='image-points'", "run.path='none'")
     assert rec.status == "converged", rec.reason

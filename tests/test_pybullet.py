@@ -80,3 +80,13 @@ def test_supersampled_markers_are_within_a_tenth_of_a_pixel_of_the_projection():
         found = blobs.extract(cam.render(T, scene))
         worst = max(worst, float(np.max(np.linalg.norm(found.xy - pinhole.render(T, scene).points, axis=1))))
     assert worst < 0.1
+
+
+def test_the_reference_config_converges_on_f_from_rendered_images_with_three_episodes_at_most():
+    config = uvservo.load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / "reference.toml",
+                                 ["run.progress=false"])
+    assert config.robot.name == "pybullet-puma560" and config.camera.name == "pybullet-camera"
+    rec = Pipeline.from_config(config).run()
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
+    assert len(rec.explorations) <= 3 and not rec.points_left_image

@@ -227,10 +227,10 @@ class RunConfig(BaseModel):
         description="joint displacement of the auxiliary teaching views about the desired configuration (0: none)",
     )
     max_explorations: int | None = Field(
-        3,
+        None,
         ge=1,
         description="exploration episodes a run may spend in the loop, the first one included; later requests "
-        "of the estimator are declined (and counted); 'none': no cap",
+        "of the estimator are declined (and counted); none: no cap",
     )
     explore_on_stall_steps: int | None = Field(
         40,

@@ -116,7 +116,8 @@ class ServoRecord:
 
     @property
     def mean_step_time_s(self) -> float:
-        return float(np.mean(self.step_time_s)) if self.step_time_s else float("nan")
+        steps = [t for t in self.step_time_s if np.isfinite(t)]  # the last step sent no command: NaN
+        return float(np.mean(steps)) if steps else float("nan")
 
     def summary(self) -> dict[str, Any]:
         """The JSON-able summary of the run."""
