@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 import uvservo
 from uvservo import Pipeline, RunConfig
 
@@ -31,3 +33,18 @@ def make_pipeline(run=None, control_params=None, **parts):
             value = uvservo.make(_KINDS[role], value, **params)
         built[role] = value
     return Pipeline(**built, run=run or RunConfig(progress=False, max_iterations=300))
+
+
+class CommandLog:
+    """Wraps a robot and records every command it receives."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.commands = []
+        original = robot.apply_velocity
+
+        def apply_velocity(qdot, dt):
+            self.commands.append(np.array(qdot, dtype=float))
+            original(qdot, dt)
+
+        robot.apply_velocity = apply_velocity

@@ -12,7 +12,7 @@ from uvservo import ScenarioConfig
 from uvservo.cli import main
 from uvservo.registry import default_registry
 
-from helpers import make_pipeline
+from helpers import CommandLog, make_pipeline
 
 B = ScenarioConfig(translation_m=(0.054, 0.054, -0.054))
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "configs"
@@ -36,18 +36,6 @@ class BuggyFeature(ImagePoints):
         if self.steps == 35:
             return {}["no such key"]  # an ordinary KeyError, as a plugin's bug would raise
         return super().compute(initial, current, desired)
-
-
-class CommandLog:
-    def __init__(self, robot):
-        self.commands = []
-        original = robot.apply_velocity
-
-        def apply_velocity(qdot, dt):
-            self.commands.append(np.array(qdot, dtype=float))
-            original(qdot, dt)
-
-        robot.apply_velocity = apply_velocity
 
 
 def test_a_component_bug_stops_the_robot_and_keeps_the_record(caplog, tmp_path):

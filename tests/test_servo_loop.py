@@ -7,24 +7,9 @@ import uvservo
 from uvservo import RunConfig, ScenarioConfig
 from uvservo.errors import DegenerateGeometryError
 
-from helpers import make_pipeline
+from helpers import CommandLog, make_pipeline
 
 B = ScenarioConfig(translation_m=(0.054, 0.054, -0.054))
-
-
-class CommandLog:
-    """Wraps a robot and records every command it receives."""
-
-    def __init__(self, robot):
-        self.robot = robot
-        self.commands = []
-        original = robot.apply_velocity
-
-        def apply_velocity(qdot, dt):
-            self.commands.append(np.array(qdot, dtype=float))
-            original(qdot, dt)
-
-        robot.apply_velocity = apply_velocity
 
 
 def test_free_camera_experiment_b_converges():

@@ -14,6 +14,7 @@ from uvservo.errors import ConfigError
 from uvservo.kinds import TABLES
 from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
 from uvservo.servo import ROLES, Servo, Teaching
+from uvservo.servo.loop import check_roles
 
 if TYPE_CHECKING:  # the simulation is imported only when a simulated run is asked for
     from uvservo.sim import RunRecord, Scene
@@ -49,11 +50,7 @@ class Pipeline:
         names: dict[str, str] | None = None,
     ):
         parts = dict(robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
-        for role, obj in parts.items():
-            if not isinstance(obj, ROLES[role]):
-                raise ConfigError(
-                    f"Pipeline {role} must be a uvservo.interfaces.{ROLES[role].__name__}, got {type(obj).__name__}"
-                )
+        check_roles("Pipeline", **parts)
         self.robot, self.camera, self.extractor = robot, camera, extractor
         self.feature, self.estimator, self.control = feature, estimator, control
         self.run_config = run or RunConfig()

@@ -32,7 +32,7 @@ from .schedule import goal_schedule
 from .sensing import Sensing
 from .stopping import StopRules
 
-__all__ = ["Servo", "Teaching", "guarded", "ROLES"]
+__all__ = ["Servo", "Teaching", "guarded", "check_roles", "ROLES"]
 
 log = logging.getLogger("uvservo.servo")
 
@@ -95,6 +95,15 @@ class StartView:
     settings: Settings
 
 
+def check_roles(owner: str, **parts) -> None:
+    """Raise ConfigError unless every part implements its role's interface (:data:`ROLES`)."""
+    for role, obj in parts.items():
+        if not isinstance(obj, ROLES[role]):
+            raise ConfigError(
+                f"{owner} {role} must be a uvservo.interfaces.{ROLES[role].__name__}, got {type(obj).__name__}"
+            )
+
+
 def guarded(record: ServoRecord, robot: Robot, fn: Callable[[], T], during: str | None = None) -> tuple[bool, T | None]:
     """Run ``fn()``; on a fault, Ctrl-C or a component's unexpected error, stop the robot and record why.
 
@@ -152,10 +161,7 @@ class Servo:
         control: ControlLaw,
         run: RunConfig | None = None,
     ):
-        parts = dict(robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
-        for role, obj in parts.items():
-            if not isinstance(obj, ROLES[role]):
-                raise ConfigError(f"the servo's {role} must be a uvservo.interfaces.{ROLES[role].__name__}, got {type(obj).__name__}")
+        check_roles("Servo", robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
         self.robot, self.camera, self.extractor = robot, camera, extractor
         self.feature, self.estimator, self.control = feature, estimator, control
         self.run_config = run or RunConfig()
