@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.metadata as md
+
 import numpy as np
 
 import uvservo
@@ -48,3 +50,16 @@ class CommandLog:
             original(qdot, dt)
 
         robot.apply_velocity = apply_velocity
+
+
+class _Dist:
+    def __init__(self, name):
+        self.name = name
+
+
+def entry_point(name: str, value: str, group: str, dist: str) -> md.EntryPoint:
+    """An entry point as a distribution named ``dist`` would register it."""
+    ep = md.EntryPoint(name, value, group)
+    # EntryPoint is immutable; attach a distribution the way importlib does
+    object.__setattr__(ep, "dist", _Dist(dist))
+    return ep

@@ -5,7 +5,6 @@ implemented with the interface's own signature), then one member is spoilt.
 """
 
 import functools
-import importlib.metadata as md
 import inspect
 import sys
 import types
@@ -19,18 +18,12 @@ from uvservo.interfaces import ControlLaw, JacobianEstimator, ProjectiveFeature,
 from uvservo.kinds import KINDS, TABLES, Kind, kind_of
 from uvservo.registry import Registry
 
+from helpers import entry_point
+
 MODULE = "uvservo_fake_checks_mod"
 
 
-class _Dist:
-    def __init__(self, name):
-        self.name = name
-
-
-def _ep(name, value, group, dist):
-    ep = md.EntryPoint(name, value, group)
-    object.__setattr__(ep, "dist", _Dist(dist))
-    return ep
+_ep = entry_point
 
 
 def _implement(interface, name="Fake", **members):

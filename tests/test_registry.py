@@ -1,6 +1,5 @@
 """The entry-point registry: lazy listing, loading, and its errors."""
 
-import importlib.metadata as md
 import sys
 import types
 
@@ -10,17 +9,10 @@ import uvservo
 from uvservo.errors import ConfigError, RegistryError, UnknownComponentError
 from uvservo.registry import KINDS, Registry
 
-
-class _Dist:
-    def __init__(self, name):
-        self.name = name
+from helpers import entry_point
 
 
-def _ep(name, value, group, dist):
-    ep = md.EntryPoint(name, value, group)
-    # EntryPoint is immutable; attach a distribution the way importlib does
-    object.__setattr__(ep, "dist", _Dist(dist))
-    return ep
+_ep = entry_point
 
 
 def _registry(*eps):
