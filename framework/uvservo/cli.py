@@ -9,7 +9,8 @@ is kept and the traceback printed and written to ``log.txt``).
 from __future__ import annotations
 
 import argparse
-import math
+import os
+import signal
 import sys
 from pathlib import Path
 from types import UnionType
@@ -109,6 +110,8 @@ def _cmd_run(args) -> int:
 
     config = load_config(args.config, args.set)
     out = Path(args.out) if args.out else None
+    if out is not None:
+        _check_out(out)
     observers = []
     saver = None
     if args.save_images is not None:
@@ -120,16 +123,17 @@ def _cmd_run(args) -> int:
 
         saver = ImageSaver(out / "images", args.save_images)
         observers.append(saver)
-    pipeline = Pipeline.from_config(config)
-    record = pipeline.run(config.scenario, observers=observers)
-    summary = record.summary()
-    if out is not None:
-        record.save(out)
-    images = saver.finish() if saver is not None else []
+    print(f"uvservo run {args.config}", flush=True)
+    with _Interrupts() as interrupts:
+        pipeline = Pipeline.from_config(config)
+        record = pipeline.run(config.scenario, observers=observers)
+        interrupts.hold()  # a signal from here on waits until the record is written
+        summary = record.summary()
+        if out is not None:
+            record.save(out)
+        images = saver.finish() if saver is not None else []
     names = ", ".join(f"{role}={pipeline.names[role]}" for role in ("robot", "camera", "feature", "estimator", "control"))
-    finite_times = [t for t in record.step_time_s if math.isfinite(t)]
-    step_ms = 1e3 * sum(finite_times) / len(finite_times) if finite_times else None
-    print(f"uvservo run {args.config}")
+    step_ms = summary["mean_step_time_s"] and summary["mean_step_time_s"] * 1e3
     print(f"  pipeline        {names}")
     print(f"  status          {summary['status']}  ({summary['reason']})")
     print(
@@ -154,6 +158,53 @@ def _cmd_run(args) -> int:
             (out / "log.txt").write_text(record.traceback)
         return EXIT_COMPONENT_ERROR
     return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
+
+
+def _check_out(out: Path) -> None:
+    """Make sure ``--out`` can take the record before anything runs."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory; give a directory for summary.json and record.npz")
+    for parent in out.parents:
+        if parent.exists() and not parent.is_dir():
+            raise ConfigError(f"--out {out}: {parent} is a file, not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot create the directory ({err.strerror or err})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: the directory is not writable")
+
+
+class _Interrupts:
+    """SIGINT and SIGTERM as Ctrl-C, once.
+
+    The first signal raises KeyboardInterrupt: the loop stops the robot and
+    ends the run as ``interrupted``, keeping the record. Later signals, and
+    any after :meth:`hold` (while the record is written), are noted and do
+    not interrupt: the files are always complete.
+    """
+
+    def __init__(self):
+        self.raised = self.held = False
+        self.pending: int | None = None
+
+    def __enter__(self) -> "_Interrupts":
+        self._previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.raised or self.held:
+            self.pending = signum
+            return
+        self.raised = True
+        raise KeyboardInterrupt
+
+    def hold(self) -> None:
+        self.held = True
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
 
 
 def _cmd_plot(args) -> int:
@@ -237,6 +288,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, RegistryError) as err:
         print(f"uvservo: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:  # before a run started: there is no record to keep
+        print("uvservo: interrupted before the run started; nothing was written", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
 
 
 if __name__ == "__main__":  # pragma: no cover
