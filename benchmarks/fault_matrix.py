@@ -161,6 +161,25 @@ def doc_page(outcomes: list[Outcome]) -> str:
         "",
         f"{passed} of {len(outcomes)} runs end in a named status with finite, bounded commands.",
         "",
+        "## Also tried, by the tests",
+        "",
+        "| what | test | what it gives |",
+        "|---|---|---|",
+        "| random config documents, raw bytes, mutated files and `--set` overrides | `tests/test_config_fuzz.py` "
+        "| a pipeline or a `ConfigError` / `RegistryError` with a message, never another exception |",
+        "| random config documents through `uvservo run` | `tests/test_cli_signals.py` | exit 0, 1, 2 or 3; exit 2 "
+        "with `uvservo: error: ...` and no traceback |",
+        "| SIGINT and SIGTERM at seeded moments to kinematic and PyBullet runs, once or twice | "
+        "`tests/test_cli_signals.py` | exit 1, status `interrupted`, `summary.json` and `record.npz` complete "
+        "and loadable, every per-step array of one length, no temporary file left |",
+        "| Ctrl-C inside the feature computation | `tests/test_cli_signals.py` | per-step arrays of one length, "
+        "the cut step's features NaN |",
+        "| `--out` a file, under a file, or where it cannot be made | `tests/test_cli_signals.py` | exit 2 before "
+        "anything runs |",
+        "| a component raising an ordinary exception, in the loop or at teaching | "
+        "`tests/test_component_error.py` | status `component_error`, the record kept, the traceback in the log "
+        "and `log.txt`, exit 3 |",
+        "",
     ]
     return "\n".join(lines)
 
