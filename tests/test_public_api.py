@@ -123,3 +123,22 @@ def test_the_plugins_fast_kernels_are_public_and_documented(module, name):
     assert name in mod.__all__
     doc = getattr(mod, name).__doc__ or ""
     assert "Parameters" in doc and "Returns" in doc and "fast path" in doc
+
+
+def test_no_plugin_reaches_into_another_objects_private_attributes():
+    """``memory._neighbourhood`` is as private as an import of it: plugins touch only their own ``self._x``."""
+    import ast as _ast
+    from pathlib import Path as _Path
+
+    offenders = []
+    for path in sorted((_Path(__file__).resolve().parents[1] / "plugins").rglob("*.py")):
+        for node in _ast.walk(_ast.parse(path.read_text())):
+            if not (isinstance(node, _ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")):
+                continue
+            owner = node.value
+            if isinstance(owner, _ast.Name) and owner.id in ("self", "cls"):
+                continue
+            if isinstance(owner, _ast.Call) and isinstance(owner.func, _ast.Name) and owner.func.id == "super":
+                continue
+            offenders.append(f"{path.name}:{node.lineno} {_ast.unparse(node)}")
+    assert not offenders, "\n".join(offenders)

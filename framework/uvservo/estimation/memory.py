@@ -105,6 +105,31 @@ class SampleMemory:
             self._rebuild()
         return seq
 
+    # -- the unchecked fast path for estimators that call it every step
+    def add_unchecked(self, q: np.ndarray, s: np.ndarray) -> int:
+        """:meth:`add` without input checks: ``q (n,)`` and ``s (M,)`` must be finite float arrays of the
+        memory's sizes (the caller checked them)."""
+        return self._add(q, s)
+
+    def neighbourhood_unchecked(self, q_c: np.ndarray, radius: float):
+        """The samples with ``||q_c - q_p|| < radius``, unchecked: ``q_c (n,)`` finite, ``radius > 0``.
+
+        Returns ascending sequence numbers ``(K,)``, their ring slots ``(K,)``
+        (rows of :attr:`q_buffer` and :attr:`s_buffer`), the distances ``(K,)``
+        and ``Q - q_c (K, n)`` (a fresh array the caller may overwrite).
+        """
+        return self._neighbourhood(q_c, radius)
+
+    @property
+    def q_buffer(self) -> np.ndarray:
+        """``(capacity, n)`` the ring of joint samples, by slot (read only: not a copy)."""
+        return self._q
+
+    @property
+    def s_buffer(self) -> np.ndarray:
+        """``(capacity, M)`` the ring of feature samples, by slot (read only: not a copy)."""
+        return self._s
+
     def discard_before(self, seq: int) -> None:
         """Drop every sample with a sequence number below ``seq``."""
         self._first = max(self._first, min(int(seq), self._count))

@@ -145,7 +145,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         c = self.config
         memory = self._memory
         radius = self._radius
-        _, slots, dist, diff = memory._neighbourhood(q_c, radius)
+        _, slots, dist, diff = memory.neighbourhood_unchecked(q_c, radius)
         # ||q_c - q_p|| as the memory measured it; the query sample itself is at 0
         informative = dist > c.min_joint_step_rad
         n_informative = int(np.count_nonzero(informative))
@@ -160,7 +160,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
                 slots = slots.compress(informative)
                 diff = diff.compress(informative, axis=0)
         dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
-        ds = memory._s.take(slots, axis=0)
+        ds = memory.s_buffer.take(slots, axis=0)
         if self._ref_q is not None:
             near = np.einsum("ij,ij->i", q_c - self._ref_q, q_c - self._ref_q) < radius**2
             if near.any():
@@ -183,12 +183,12 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         secant = None
         if self._J is not None and len(memory):
             slot = (memory.next_seq - 1) % memory.capacity
-            dq = q - memory._q[slot]
+            dq = q - memory.q_buffer[slot]
             if float(blas.dnrm2(dq)) > self.config.min_joint_step_rad:
-                ds = s - memory._s[slot]
+                ds = s - memory.s_buffer[slot]
                 self._health.observe(self._J, dq, ds)
                 secant = (dq, ds)
-        memory._add(q, s)
+        memory.add_unchecked(q, s)
         if self._J is None:
             return
         J_new, diag = self._fit(q, s)
