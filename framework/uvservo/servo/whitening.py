@@ -32,8 +32,8 @@ class FeatureWhitening:
     def from_samples(cls, features: np.ndarray, floor: float = 1e-3) -> "FeatureWhitening | None":
         """From features ``(K, M)`` of still frames (rows centred per group by the caller); None without noise.
 
-        ``floor``: the smallest weight is ``floor`` times ... the eigenvalues of ``C`` are floored at ``floor``
-        times their mean, so no direction weighs more than ``1 / floor`` times an average one.
+        The eigenvalues of ``C`` are floored at ``floor`` times their mean, so
+        no direction weighs more than ``1 / sqrt(floor)`` times an average one.
         """
         features = np.asarray(features, dtype=float)
         C = features.T @ features / max(len(features) - 1, 1)
@@ -47,6 +47,3 @@ class FeatureWhitening:
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return self.L @ s
-
-    def jacobian(self, J: np.ndarray) -> np.ndarray:
-        return self.L @ J
