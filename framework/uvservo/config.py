@@ -197,6 +197,15 @@ class RunConfig(BaseModel):
         description="frames taken standing still at the start to measure the image noise (0: assume none); the "
         "measured noise sets every setting below left at its default",
     )
+    noise_dither_pairs: int = Field(
+        10,
+        ge=0,
+        description="pairs of opposite small joint displacements at the start whose views measure the image errors "
+        "that depend on the pose and that still frames do not show (rendering, pixel quantization); 0: none",
+    )
+    noise_dither_rad: float = Field(
+        0.002, gt=0, description="displacement of every joint in each dithered view, rad (a pixel or two of image motion)"
+    )
     diverge_factor: float = Field(
         50.0, gt=1, description="diverged when the feature error exceeds this times its initial value"
     )

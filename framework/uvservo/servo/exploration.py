@@ -109,6 +109,38 @@ class Explorer:
             self.travel_rad = travel
         return J
 
+    def dither(self, capture: Callable[[], np.ndarray], pairs: int, step_rad: float, seed: int):
+        """Views at ``pairs`` pairs of opposite small displacements ``q0 +- d_k`` about the current q, and back.
+
+        Each ``d_k (n,)`` is a random direction (seeded; no two alike, so no
+        pose is seen twice) scaled to a root-mean-square joint motion of
+        ``step_rad``: enough to shift the points by a pixel or two, so that
+        errors of the image that depend on the pose (pixel quantization,
+        rendering) change, while the image motion stays linear in ``d_k``.
+
+        Returns
+        -------
+        d : (pairs, n) array, rad, the displacements as measured by the joints (half of ``q+ - q-``)
+        plus, minus : (pairs, N, 2) arrays, px, the points at ``q0 + d_k`` and ``q0 - d_k``
+        """
+        q0 = self.robot.q
+        lower, upper = self.robot.joint_limits.T
+        # joints within a step of a limit stay still
+        free = (q0 - step_rad > lower) & (q0 + step_rad < upper)
+        directions = np.random.default_rng(seed).normal(size=(pairs, q0.size)) * free
+        norms = np.linalg.norm(directions, axis=1, keepdims=True)
+        directions *= step_rad * np.sqrt(max(int(free.sum()), 1)) / np.where(norms > 0, norms, 1.0)
+        d, plus, minus = [], [], []
+        for step in directions:
+            self.move_to(q0 + step)
+            q_plus = self.robot.q
+            plus.append(capture())
+            self.move_to(q0 - step)
+            d.append(0.5 * (q_plus - self.robot.q))
+            minus.append(capture())
+        self.move_to(q0)
+        return np.array(d), np.array(plus), np.array(minus)
+
     def views(self, capture: Callable[[], np.ndarray], baseline_rad: float) -> list[np.ndarray]:
         """Views ``(N, 2)`` after moving each joint by ``baseline_rad`` from the current q, and back.
 
