@@ -72,7 +72,12 @@ def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verb
     """Every (experiment, estimator) pair, experiments outermost."""
     import uvservo
 
-    names = estimators or [e.name for e in uvservo.list_components()["jacobian_estimators"]]
+    # the analytic (calibrated) estimators need their own features and calibration: docs/baselines.md
+    names = estimators or [
+        e.name
+        for e in uvservo.list_components()["jacobian_estimators"]
+        if not uvservo.load("jacobian_estimator", e.name).analytic
+    ]
     # the paper's estimator first, then the registry's (sorted) order
     names = sorted(names, key=lambda n: (n != "least-squares", n))
     rows = []

@@ -249,6 +249,13 @@ class ProjectiveFeature(Component):
 class JacobianEstimator(Component):
     """Estimates the feature Jacobian ``J = ds/dq (M, n)`` online from samples."""
 
+    #: True for an estimator that computes ``J`` from a calibrated model (intrinsics, hand-eye transform,
+    #: kinematics) instead of learning it from samples, such as the calibrated baselines. The loop then runs
+    #: no exploratory motions for it (neither at the goal nor in the loop), takes ``J_desired`` from it
+    #: (``reset``, ``update(q_desired, s_desired)``, ``jacobian(q_desired)``) and does not whiten the features,
+    #: since the model's Jacobian is in the feature's own coordinates.
+    analytic: ClassVar[bool] = False
+
     @abstractmethod
     def reset(self, n_joints: int, n_features: int) -> None:
         """Start a run: forget all samples and size the estimate."""

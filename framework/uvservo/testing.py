@@ -459,6 +459,36 @@ def check_estimator_rejects_bad_shapes(kind: str, cls) -> None:
         _fail(cls, f"accepted a sample with q {q.shape} and s {s.shape} after reset(6, 12)")
 
 
+def check_analytic_estimator(kind: str, cls) -> None:
+    """An analytic estimator (``analytic = True``) never asks for exploration, gives a finite ``J (M, n)``
+    from its samples, and forgets them on reset(): the same samples give the same J in a new instance.
+
+    It replaces the learning checks, since it computes J from its model
+    rather than learning a map; it is fed 6 joints and 6 features.
+    """
+    n, M = 6, 6
+    rng = np.random.default_rng(8)
+    samples = [(rng.uniform(-0.5, 0.5, n), rng.normal(scale=0.1, size=M)) for _ in range(5)]
+    first = _build(cls)
+
+    def run(est) -> np.ndarray:
+        est.reset(n, M)
+        for q, s in samples:
+            est.update(q, s)
+            if est.needs_exploration(q):
+                _fail(cls, f"is analytic but asked for exploratory motions at q = {q}")
+        return np.asarray(est.jacobian(q), dtype=float)
+
+    J = run(first)
+    if J.shape != (M, n) or not np.all(np.isfinite(J)):
+        _fail(cls, f"jacobian() must be a finite ({M}, {n}) array, got {J!r}")
+    first.reset(n, M)
+    first.update(*samples[0])  # a different history before the next reset
+    again, fresh = run(first), run(_build(cls))
+    if not (np.allclose(again, J) and np.allclose(fresh, J)):
+        _fail(cls, "the same samples after reset() (or in a new instance) give a different Jacobian")
+
+
 # ----------------------------------------------------------------- control laws
 
 
@@ -542,7 +572,10 @@ def component_checks(kind: str, cls: Any = None) -> list[Check]:
         raise ValueError(str(err)) from None
     klass = _class(_subject(cls)) if cls is not None else None
     extra = [c for base, checks in _SIMULATED if klass is not None and issubclass(klass, base) for c in checks]
-    return _COMMON + _BY_KIND[kind] + extra
+    by_kind = _BY_KIND[kind]
+    if kind == "jacobian_estimators" and getattr(klass, "analytic", False):
+        by_kind = [check_analytic_estimator, check_estimator_rejects_bad_shapes]
+    return _COMMON + by_kind + extra
 
 
 def check_component(kind: str, component: Any) -> None:

@@ -57,7 +57,7 @@ class Teaching:
     ``q_start``, ``q_desired (n,)``: joint angles read where the start and the
     goal were shown; ``points_initial``, ``points_desired (N, 2)`` and the
     point ``ids (N,)``; ``s_desired (M,)``; ``J_desired (M, n)``, measured by
-    exploratory motions at the goal, in the loop's feature coordinates;
+    exploratory motions at the goal (computed by an analytic estimator), in the loop's feature coordinates;
     ``settings``, resolved from the image noise measured at the start;
     ``whitening``, the change of feature coordinates the loop works in (None
     without noise); ``feature_noise (M,)``, the standard deviation of each
@@ -208,7 +208,7 @@ class Servo:
                 if len(frames) >= 2
             ]
             centred = np.concatenate([g - robust_mean(g) for g in groups])
-            if self.run_config.whiten_features:
+            if self.run_config.whiten_features and not self.estimator.analytic:
                 whitening = FeatureWhitening.from_samples(centred)
             noise = feature_noise(centred if whitening is None else centred @ whitening.L.T)
             # the goal as the loop will see it: the mean of single-frame features at the goal, which
@@ -218,12 +218,18 @@ class Servo:
         else:
             s_goal_frames = s_desired
         to_loop = (lambda s: s) if whitening is None else whitening
-        samples: list[tuple[np.ndarray, np.ndarray]] = []
-        J_desired = self.explorer.jacobian(
-            lambda: to_loop(feature.compute(start.points, self.sensing.points(), points_desired)),
-            on_sample=lambda q, s: samples.append((q, s)),
-        )
-        goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
+        goal_samples = None
+        if self.estimator.analytic:  # J_desired from the calibrated model: no exploratory motions
+            self.estimator.reset(self.robot.n_joints, s_desired.shape[0])
+            self.estimator.update(q_desired, s_desired)
+            J_desired = np.asarray(self.estimator.jacobian(q_desired), dtype=float)
+        else:
+            samples: list[tuple[np.ndarray, np.ndarray]] = []
+            J_desired = self.explorer.jacobian(
+                lambda: to_loop(feature.compute(start.points, self.sensing.points(), points_desired)),
+                on_sample=lambda q, s: samples.append((q, s)),
+            )
+            goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
         return Teaching(
             start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
@@ -320,7 +326,7 @@ class Servo:
             stalled = rc.explore_on_stall_steps is not None and since_best >= rc.explore_on_stall_steps
             if stalled:
                 since_best = 0
-            if grew or stalled or estimator.needs_exploration(q):
+            if not estimator.analytic and (grew or stalled or estimator.needs_exploration(q)):
                 if rc.max_explorations is None or len(record.explorations) < rc.max_explorations:
                     J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
                     estimator.initialize(q, s_loop, J_r)
