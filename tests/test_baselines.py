@@ -204,6 +204,7 @@ def test_calibrated_ibvs_converges_on_b_without_exploring():
     rec = simulate(servo, config.scenario)
     assert rec.status == "converged", rec.reason
     assert rec.explorations == [] and rec.declined_explorations == []
+    assert rec.exploratory_travel_rad == 0.0  # no motion at teaching either
     assert rec.final_position_error_m < 1e-4 and rec.final_rotation_error_deg < 0.01
     assert rec.max_retreat_m < 1e-3
 

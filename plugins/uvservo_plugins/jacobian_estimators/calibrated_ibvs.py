@@ -46,7 +46,8 @@ class CalibratedIbvsJacobianEstimatorConfig(CalibratedArmConfig):
         1.0,
         gt=0,
         description="calibration assumed: the desired depth Z* of every point when desired_depths_m is not given, "
-        "metres; default: 1 m, the default target's distance",
+        "metres; default: 1 m, the default target's distance (one depth for a non-planar target can make IBVS "
+        "unstable: give desired_depths_m, or depth = 'estimated')",
     )
     desired_depths_m: tuple[float, ...] | None = Field(
         None,
@@ -160,17 +161,16 @@ class CalibratedIbvsJacobianEstimator(CalibratedJacobianEstimator):
         # predict: move each point's estimate with the camera
         Z_a = 1.0 / self._rho
         Z_b = np.maximum(propagate_depths(xy_a, Z_a, T_a_b), c.min_depth_m)
-        gain = (np.column_stack([xy_a, np.ones(len(xy_a))]) @ T_a_b[:3, 2]) * (Z_a / Z_b) ** 2  # d(1/Z_b) / d(1/Z_a)
+        slope = (np.column_stack([xy_a, np.ones(len(xy_a))]) @ T_a_b[:3, 2]) * (Z_a / Z_b) ** 2  # d(1/Z_b)/d(1/Z_a)
         rho = 1.0 / Z_b
-        var = gain**2 * self._var + c.inverse_depth_process_std_per_m**2
+        var = slope**2 * self._var + c.inverse_depth_process_std_per_m**2
         # correct: the inverse depth triangulated from the image motion, weighed by the baseline
         measured, weight = inverse_depth_measurement(xy_a, xy_b, T_a_b)
-        sigma_n = c.depth_noise_px / c.focal_length_px
         seen = weight > 0
-        var_m = np.full(rho.shape, np.inf)
-        var_m[seen] = 2.0 * sigma_n**2 / weight[seen]
-        k = np.where(seen, var / (var + np.where(seen, var_m, 1.0)), 0.0)
-        rho = rho + k * (np.where(seen, measured, rho) - rho)
+        sigma = c.depth_noise_px / c.focal_length_px  # of a normalized coordinate
+        k = np.zeros_like(rho)
+        k[seen] = var[seen] / (var[seen] + 2.0 * sigma**2 / weight[seen])
+        rho = rho + k * np.where(seen, measured - rho, 0.0)
         self._rho = np.clip(rho, _MIN_INVERSE_DEPTH_PER_M, max_rho)
         self._var = (1.0 - k) * var
 
