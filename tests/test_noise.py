@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import uvservo
 from uvservo import RunConfig
 from uvservo.estimation.health import JacobianHealth
-from uvservo.servo.noise import Settings, convergence_tolerance_px, feature_noise, pixel_noise, robust_mean
+from uvservo.servo.noise import Settings, convergence_tolerance_px, dither_noise, feature_noise, pixel_noise, robust_mean
 from uvservo.servo.whitening import FeatureWhitening
 from uvservo.sim import Scene
 
@@ -33,6 +33,51 @@ def test_pixel_noise_ignores_wrong_correspondences_and_rounding():
     still = np.broadcast_to(rng.uniform(0, 1000, (6, 2)), (10, 6, 2)) + 1e-13 * rng.normal(size=(10, 6, 2))
     assert pixel_noise(still) == 0.0
     assert pixel_noise(still[:1]) == 0.0
+
+
+def _dithered_views(rng, pairs, error_px, outliers=0.0, n=6, points=8):
+    """Views of points moving linearly and quadratically with q, with an error that depends on the pose only."""
+    centre = rng.uniform(100, 900, (points, 2))
+    J, H = rng.normal(0, 800, (points, 2, n)), rng.normal(0, 2000, (points, 2, n, n))
+    d = 0.002 * rng.normal(size=(pairs, n))
+    error = {}  # the same pose gives the same error, as a renderer would
+
+    def view(dq):
+        key = tuple(np.round(dq, 12))
+        error.setdefault(key, rng.normal(0.0, error_px, (points, 2)))
+        x = centre + J @ dq + 0.5 * np.einsum("pcij,i,j->pc", H, dq, dq) + error[key]
+        wrong = rng.random(points) < outliers
+        x[wrong] = rng.uniform(0, 1000, (int(wrong.sum()), 2))
+        return x
+
+    plus, minus = np.array([view(x) for x in d]), np.array([view(-x) for x in d])
+    return d, plus, minus, centre
+
+
+@settings(derandomize=True, max_examples=20, deadline=None)
+@given(sigma=st.floats(0.02, 1.0), seed=st.integers(0, 2**16))
+def test_dither_noise_recovers_an_error_that_depends_on_the_pose(sigma, seed):
+    d, plus, minus, centre = _dithered_views(np.random.default_rng(seed), 12, sigma)
+    assert dither_noise(d, plus, minus, centre) == pytest.approx(sigma, rel=0.35)
+    # the same views seen twice over show nothing more: a pose repeated is no new draw
+    assert dither_noise(np.vstack([d, d]), np.vstack([plus, plus]), np.vstack([minus, minus]), centre) < sigma
+
+
+def test_dither_noise_is_zero_for_smooth_image_motion_and_ignores_wrong_correspondences():
+    rng = np.random.default_rng(3)
+    d, plus, minus, centre = _dithered_views(rng, 10, 0.0)
+    assert dither_noise(d, plus, minus, centre) == 0.0  # the curvature cancels in opposite pairs
+    d, plus, minus, centre = _dithered_views(rng, 12, 0.1, outliers=0.1, points=12)
+    assert dither_noise(d, plus, minus, centre) == pytest.approx(0.1, rel=0.35)
+    assert dither_noise(d[:7], plus[:7], minus[:7], centre) == 0.0  # one degree of freedom left: no estimate
+
+
+def test_pose_noise_sets_the_tolerance_but_not_the_frames_averaged():
+    pose_only = Settings.resolve(RunConfig(), 0.1, 6, frame_noise_px=0.0)
+    assert pose_only.teach_frames == 1 and pose_only.exploration_frames == 1
+    assert pose_only.tolerance_px == pytest.approx(convergence_tolerance_px(0.0, 6, 10, 1, 0.1))
+    assert pose_only.tolerance_px > Settings.resolve(RunConfig(), 0.1, 6).tolerance_px
+    assert Settings.resolve(RunConfig(), 0.5, 6, frame_noise_px=0.5) == Settings.resolve(RunConfig(), 0.5, 6)
 
 
 def test_robust_mean_leaves_out_outliers_and_points_missing_in_most_frames():

@@ -90,3 +90,17 @@ def test_the_reference_config_converges_on_f_from_rendered_images_with_three_epi
     assert rec.status == "converged", rec.reason
     assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
     assert len(rec.explorations) <= 3 and not rec.points_left_image
+
+
+@pytest.mark.parametrize("experiment", ["b", "d"])
+def test_the_reference_config_converges_on_b_and_d_measuring_the_rendering_error_by_dithering(experiment):
+    # rendered centroids are off the projection differently at every pose and identically in every still
+    # frame: only the dithered views at teaching show that error, and the features are whitened by it
+    paper = uvservo.load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / f"trifocal_{experiment}.toml")
+    config = uvservo.load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / "reference.toml",
+                                 ["run.progress=false"])
+    rec = Pipeline.from_config(config).run(paper.scenario)
+    assert rec.settings["frame_noise_px"] == 0.0 and 0.01 < rec.noise_px < 0.2
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
+    assert len(rec.explorations) <= 3 and not rec.points_left_image

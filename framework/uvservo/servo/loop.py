@@ -26,7 +26,7 @@ from uvservo.record import ServoRecord
 
 from .exploration import Explorer
 from .whitening import FeatureWhitening
-from .noise import Settings, feature_noise, pixel_noise, robust_mean
+from .noise import Settings, dither_noise, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
 from .schedule import goal_schedule
 from .sensing import Sensing
@@ -48,6 +48,19 @@ ROLES: dict[str, type] = {
 assert set(ROLES.values()) == set(INTERFACES.values())
 
 T = TypeVar("T")
+
+#: views drawn per teaching view for the feature covariance when the image error depends on the pose
+_POSE_NOISE_DRAWS = 40
+#: the random stream of those draws, apart from every other stream of the run's seed
+_POSE_NOISE_STREAM = 7
+#: dithered views count as showing more noise than still frames when their estimate is this much larger
+#: (about three standard errors of the estimate from ten pairs)
+_POSE_NOISE_RATIO = 1.3
+
+
+def _with_pose_noise(frame_noise_px: float, dither_noise_px: float) -> float:
+    """The image noise: that of still frames, or of dithered views when these show clearly more."""
+    return dither_noise_px if dither_noise_px > _POSE_NOISE_RATIO * frame_noise_px else frame_noise_px
 
 
 @dataclass(frozen=True)
@@ -181,12 +194,22 @@ class Servo:
         self.control.reset()
         self.explorer.travel_rad = 0.0
         frames = self.sensing.frames(max(rc.noise_frames, 1))
-        settings = Settings.resolve(rc, pixel_noise(frames) if rc.noise_frames >= 2 else 0.0, len(frames[0]))
+        frame_noise = pixel_noise(frames) if rc.noise_frames >= 2 else 0.0
+        dithered = self._dither_noise(robust_mean(frames))
+        settings = Settings.resolve(rc, _with_pose_noise(frame_noise, dithered), len(frames[0]), frame_noise)
         frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
         points = robust_mean(frames[: settings.teach_frames])
         _check_visible(points, self.sensing.ids, "initial")
         self.explorer.step_rad, self.explorer.frames = settings.exploration_step_rad, settings.exploration_frames
         return StartView(self.robot.q, points, self.sensing.ids, tuple(frames), settings)
+
+    def _dither_noise(self, still: np.ndarray) -> float:
+        """Image noise seen in views at opposite small displacements about the ``still (N, 2)`` view (0: none)."""
+        rc = self.run_config
+        if rc.noise_dither_pairs == 0:
+            return 0.0
+        d, plus, minus = self.explorer.dither(self.sensing.points, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed)
+        return dither_noise(d, plus, minus, still)
 
     def teach_goal(self, start: StartView) -> Teaching:
         """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
@@ -202,9 +225,17 @@ class Servo:
         noise = np.zeros_like(s_desired)
         whitening = None
         if settings.noise_px > 0:
+            if settings.noise_px > settings.frame_noise_px:
+                # the error depends on the pose, and still frames do not show it: views drawn with the
+                # measured noise about the teaching views stand in for them
+                rng = np.random.default_rng([self.run_config.seed, _POSE_NOISE_STREAM])
+                draws = lambda p: [p + rng.normal(0.0, settings.noise_px, p.shape) for _ in range(_POSE_NOISE_DRAWS)]  # noqa: E731
+                start_frames, goal_frames = draws(start.points), draws(points_desired)
+            else:
+                start_frames, goal_frames = start.frames, desired_frames
             groups = [
                 np.array([feature.compute(start.points, f, points_desired) for f in frames])
-                for frames in (start.frames, desired_frames)
+                for frames in (start_frames, goal_frames)
                 if len(frames) >= 2
             ]
             centred = np.concatenate([g - robust_mean(g) for g in groups])
@@ -214,7 +245,9 @@ class Servo:
             # the goal as the loop will see it: the mean of single-frame features at the goal, which
             # carries the same noise-induced bias as every feature of the loop (the features are not
             # linear in the points), so that the loop settles where the goal's frames were taken
-            s_goal_frames = robust_mean(groups[-1]) if len(desired_frames) >= 2 else s_desired
+            # at the goal the views are those taught, less the noise of frames
+            pose_only = settings.frame_noise_px == 0.0
+            s_goal_frames = robust_mean(groups[-1]) if len(goal_frames) >= 2 and not pose_only else s_desired
         else:
             s_goal_frames = s_desired
         to_loop = (lambda s: s) if whitening is None else whitening
