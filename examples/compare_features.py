@@ -11,9 +11,13 @@ least-squares Jacobian estimator, proportional law, ``run.seed = 0``; F with
 its config's ``beta = 0.05``) with ``feature.name`` overridden to
 ``trifocal``, ``epipolar``, ``homography`` or ``image-points``. Every run is
 deterministic; all twenty take a few seconds. ``--plot DIR`` needs
-matplotlib and writes ``DIR/features_<experiment>.png``: the camera-centre
-trajectory (world x-y-z, metres) and the feature and image errors against
-the iteration, one curve per feature type.
+matplotlib and writes, per experiment, the overlaid figures of ``uvservo
+compare`` into ``DIR/<experiment>/`` (PNG and SVG): the camera-centre
+trajectories (world x-y-z, metres), the feature and image errors against the
+iteration, one curve per feature type, and the image paths of the points.
+The same comparison on one experiment from the command line::
+
+    uvservo compare examples/configs/trifocal_f.toml --vary feature.name=trifocal,epipolar,homography,image-points
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from uvservo.compare import image_error_px, relative_feature_error, write_figures
 from uvservo.experiments import PAPER_EXPERIMENTS, Outcome, failures, markdown_table, run_config
+from uvservo.plotting import RunData
 
 __all__ = [
     "EXPERIMENTS",
@@ -84,24 +90,21 @@ class Run(Outcome):
     feature_error: np.ndarray = field(repr=False)  # (K,) |s - s_d| / |s_0 - s_d|
     image_error_px: np.ndarray = field(repr=False)  # (K,) largest point distance to its goal, px (NaN if lost)
     goal: np.ndarray = field(repr=False)  # (3,) desired camera centre
+    data: RunData = field(repr=False)  # the record's arrays and summary, for the figures
 
 
 def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, configs: Path = CONFIGS) -> Run:
     """Run config ``stem`` with ``overrides`` and ``feature.name=feature``."""
     record = run_config(configs / f"{stem}.toml", [*overrides, f"feature.name={feature}"])
+    data = RunData.from_record(record, feature)
     centres = np.array([T[:3, 3] for T in record.T_world_cam]).reshape(-1, 3)
-    enorm = np.array([np.linalg.norm(e) for e in record.error])
-    rel = enorm / enorm[0] if enorm.size and enorm[0] > 0 else enorm
-    if record.points_desired is not None:
-        image = np.array([np.max(np.linalg.norm(p - record.points_desired, axis=1)) for p in record.points])
-    else:
-        image = np.array([])
     return Run(
         **Outcome.fields_of(record, label, feature),
         centres=centres,
-        feature_error=rel,
-        image_error_px=image,
+        feature_error=relative_feature_error(data.arrays["error"]),
+        image_error_px=image_error_px(data.arrays["points"], data.arrays["points_desired"]),
         goal=record.T_world_cam_desired[:3, 3] if record.T_world_cam_desired is not None else np.full(3, np.nan),
+        data=data,
     )
 
 
@@ -118,49 +121,11 @@ def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -
 
 
 def plot(runs: list[Run], directory: Path) -> list[Path]:
-    """Save one figure per experiment in ``directory``; returns the paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    directory.mkdir(parents=True, exist_ok=True)
+    """The overlaid figures of ``uvservo compare`` for each experiment, into ``directory/<experiment>/``; the paths."""
     paths = []
     for label in dict.fromkeys(r.experiment for r in runs):
-        mine = [r for r in runs if r.experiment == label]
-        fig = plt.figure(figsize=(15, 4.6))
-        ax3 = fig.add_subplot(1, 3, 1, projection="3d")
-        axf = fig.add_subplot(1, 3, 2)
-        axi = fig.add_subplot(1, 3, 3)
-        for r in mine:
-            c = r.centres
-            tag = r.component if r.status == "converged" else f"{r.component} ({r.status})"
-            (line,) = ax3.plot(c[:, 0], c[:, 1], c[:, 2], marker=".", markersize=3, label=tag)
-            ax3.scatter(*c[-1], color=line.get_color(), marker="x")
-            k = np.arange(len(r.feature_error))
-            axf.semilogy(k, r.feature_error, color=line.get_color(), label=tag)
-            axi.semilogy(np.arange(len(r.image_error_px)), r.image_error_px, color=line.get_color(), label=tag)
-        ax3.scatter(*mine[0].centres[0], color="k", marker="o", label="start")
-        ax3.scatter(*mine[0].goal, color="k", marker="*", s=80, label="goal")
-        ax3.set_xlabel("x (m)")
-        ax3.set_ylabel("y (m)")
-        ax3.set_zlabel("z (m)")
-        ax3.set_title(f"{label}: camera centre (world)")
-        ax3.legend(fontsize=7, loc="upper left")
-        axf.set_xlabel("iteration")
-        axf.set_ylabel("|s - s*| / |s0 - s*|")
-        axf.set_title("feature error (relative)")
-        axi.set_xlabel("iteration")
-        axi.set_ylabel("max point distance to goal (px)")
-        axi.set_title("image error")
-        for ax in (axf, axi):
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = directory / f"features_{label.lower()}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        mine = [r.data for r in runs if r.experiment == label]
+        paths += write_figures(mine, Path(directory) / label.lower(), f"experiment {label}, one run per feature type")
     return paths
 
 

@@ -4,12 +4,20 @@ Exit codes of ``uvservo run``: 0 converged; 1 ran but did not converge (the
 status says why); 2 bad config or usage (the message names the key); 3 a
 component raised an unexpected error (status ``component_error``; the record
 is kept and the traceback printed and written to ``log.txt``).
+
+``uvservo compare`` exits 0 when every variant ran (whatever their statuses),
+1 when interrupted, 3 when a variant ended with ``component_error``.
+``uvservo sweep`` exits 0 when every trial is finished, 1 when some are not
+(interrupted, or ``--limit``); with ``--trial``, 0 when the run reproduces the
+stored row (or there is none), 1 when it differs. Both exit 2 on a bad file
+or usage. The logic is in :mod:`uvservo.compare` and :mod:`uvservo.sweep`.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import signal
 import sys
 from pathlib import Path
@@ -240,6 +248,73 @@ def _cmd_reproduce(args) -> int:
     return EXIT_CONVERGED if agree == len(claimed) else EXIT_NOT_CONVERGED
 
 
+def _cmd_compare(args) -> int:
+    from uvservo.compare import compare
+
+    out = Path(args.out)
+    _check_out(out)
+    try:
+        rows = compare(
+            args.config, args.vary, out, overrides=args.set, adds=args.add, workers=args.workers,
+            figures=not args.no_figures, command=args.command_line,
+        )
+    except KeyboardInterrupt:
+        print(f"uvservo: interrupted; the variants that finished are in {out / 'variants'}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    width = max(len(r.variant) for r in rows)
+    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (m)':>12}")
+    for r in rows:
+        print(
+            f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, spec='.3f'):>14} "
+            f"{_fmt(r.rotation_error_deg, spec='.4f'):>15} {_fmt(r.max_retreat_m, spec='.3f'):>12}"
+        )
+    print(f"table in {out / 'summary.md'} and {out / 'summary.csv'}; figures in {out / 'figures'}")
+    return EXIT_COMPONENT_ERROR if any(r.status == "component_error" for r in rows) else EXIT_CONVERGED
+
+
+def _cmd_sweep(args) -> int:
+    from uvservo.sweep import load_sweep, rerun_trial, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / Path(args.sweep).stem
+    _check_out(out)
+    if args.trial is not None:
+        if args.scheduler or args.dask or args.limit is not None:
+            raise ConfigError("--trial runs one trial here: it takes no --scheduler, --dask or --limit")
+        rerun = rerun_trial(sweep, args.trial, out)
+        row = rerun.row
+        print(f"trial {row['trial']} (index {row['index']}): method {row['method']}, scenario {row['scenario']}, "
+              f"condition {row['condition']}, seed {row['seed']}")
+        print(f"  status          {row['status']}  ({row['reason']})")
+        print(f"  success         {'yes' if row['success'] else 'no: ' + row['failure']}")
+        print(f"  iterations      {row['iterations']}  (exploration episodes: {row['explorations']})")
+        print(f"  record          {rerun.directory}")
+        print(f"  the same run    {rerun.command}")
+        if rerun.stored is None:
+            print(f"  stored row      none in {out / 'trials'} (the sweep has not run this trial there)")
+            return EXIT_CONVERGED
+        if rerun.reproduces:
+            print("  stored row      reproduced: every field but the wall time is identical")
+            return EXIT_CONVERGED
+        print("  stored row      DIFFERS:\n    " + "\n    ".join(rerun.differences))
+        return EXIT_NOT_CONVERGED
+    workers = args.workers if args.workers is not None else ((os.cpu_count() or 1) if args.dask else 8 if args.scheduler else 1)
+    with _Interrupts():
+        outcome = run_sweep(
+            sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
+            records=args.records, limit=args.limit, figures=not args.no_figures, command=args.command_line,
+        )
+    for s in outcome.statistics:
+        rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
+        print(
+            f"{s['method']:<24} {sweep.condition_label(s['condition']):<28} success {s['success']:>5} / {s['reachable']:<5} "
+            f"reachable = {rate:>8}  (unreachable {s['unreachable']})"
+        )
+    print(f"success: {sweep.spec.criteria.describe()}")
+    print(f"{len(outcome.rows)} of {outcome.total} trials finished; summary in {out / 'summary.md'}, rows in {out / 'trials.csv'}")
+    return EXIT_CONVERGED if outcome.complete else EXIT_NOT_CONVERGED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uvservo", description="Uncalibrated visual servoing")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -274,6 +349,36 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--configs", metavar="DIR", help="directory of trifocal_[b-f].toml (default: the repository's examples/configs)")
     p_rep.add_argument("--update-doc", metavar="FILE", help="also write the table into FILE between its markers (docs/reproduction.md)")
     p_rep.set_defaults(func=_cmd_reproduce)
+    p_cmp = sub.add_parser("compare", help="run a config's scenario once per value (or combination) of --vary; overlaid figures and a table")
+    p_cmp.add_argument("config", help="base pipeline TOML file; its [scenario] is every variant's")
+    p_cmp.add_argument(
+        "--vary", action="append", default=[], metavar="KEY=V1,V2,...",
+        help="a config key and its values, e.g. feature.name=trifocal,image-points or control.beta=0,0.5; "
+        "pipeline=A.toml,B.toml takes whole pipeline files (their components and [run], the base's scenario); "
+        "several --vary run every combination",
+    )
+    p_cmp.add_argument(
+        "--add", action="append", default=[], metavar="KEY=V1,V2,...",
+        help="one more variant per value, not crossed with --vary (e.g. pipeline=examples/configs/pbvs_f.toml)",
+    )
+    p_cmp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key in every variant")
+    p_cmp.add_argument("--out", metavar="DIR", default="results/compare", help="results directory (default: results/compare)")
+    p_cmp.add_argument("--workers", type=int, default=1, help="variants run side by side in processes (default 1)")
+    p_cmp.add_argument("--no-figures", action="store_true", help="write the table and records only")
+    p_cmp.set_defaults(func=_cmd_compare)
+    p_sw = sub.add_parser("sweep", help="run a sweep file: random scenarios x conditions x methods, success rates per method")
+    p_sw.add_argument("sweep", metavar="SWEEP", help="sweep TOML file (docs/sweeps.md)")
+    p_sw.add_argument("--workers", type=int, metavar="N",
+                      help="worker processes (default 1; with --dask local, the number of CPUs)")
+    where = p_sw.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
+    where.add_argument("--dask", choices=("local",), help="run on a Dask LocalCluster of --workers processes")
+    p_sw.add_argument("--out", metavar="DIR", help="results directory (default: results/sweeps/<SWEEP's stem>); a second run resumes")
+    p_sw.add_argument("--records", action="store_true", help="also write every trial's record.npz (the summary is always written)")
+    p_sw.add_argument("--limit", type=int, metavar="N", help="run at most N of the trials not yet finished")
+    p_sw.add_argument("--trial", metavar="ID", help="run the trial ID (e.g. s00012-c0-reference) alone, into DIR/reruns/ID, and compare with its row")
+    p_sw.add_argument("--no-figures", action="store_true", help="write no figures")
+    p_sw.set_defaults(func=_cmd_sweep)
     return parser
 
 
@@ -283,6 +388,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors already
         return int(exc.code or 0)
+    args.command_line = shlex.join(["uvservo", *(sys.argv[1:] if argv is None else argv)])
     try:
         return args.func(args)
     except (ConfigError, RegistryError) as err:

@@ -5,13 +5,15 @@ z along the optical axis toward the target), as in :mod:`uvservo.math.scenario`.
 Its rotation is ``R = R_tilt @ R_roll``:
 
 * ``R_roll``: a rotation about the optical axis by ``roll`` drawn uniformly in
-  ``[-max_roll_deg, max_roll_deg]``;
+  ``[-max_roll_deg, max_roll_deg]`` (with ``min_roll_deg > 0``: ``|roll|``
+  uniform in ``[min_roll_deg, max_roll_deg]``, either sign equally likely);
 * ``R_tilt``: a rotation by ``tilt`` about a unit axis in the image plane,
   ``(cos a, sin a, 0)`` with ``a`` uniform in ``[0, 360)`` degrees. The goal's
   optical axis then makes exactly the angle ``tilt`` with the initial one.
   ``tilt`` is drawn so that the goal's optical axis is uniform over the cone
   of half-angle ``max_tilt_deg`` (``cos(tilt)`` uniform), which favours large
-  tilts over a uniform draw of the angle itself.
+  tilts over a uniform draw of the angle itself; with ``min_tilt_deg > 0``
+  over the band of the cone between the two half-angles.
 
 The rotation is about ``pivot`` (the camera centre or the target centroid),
 then the translation, drawn uniformly in the box ``translation_box_m``
@@ -24,7 +26,9 @@ projects into a ``image_size_px`` image with focal length ``focal_length_px``
 Reachability by a robot is *not* checked here: a run reports ``unreachable``.
 
 The sampler is deterministic given ``seed``: candidates are drawn one after
-another from ``numpy.random.default_rng(seed)``.
+another from ``numpy.random.default_rng(seed)``, five numbers each whatever
+the ranges, so the lower bounds at 0 (their defaults) give exactly the goals
+drawn without them.
 """
 
 from __future__ import annotations
@@ -120,6 +124,8 @@ def sample_goals(
     margin_px: float = 50.0,
     min_depth_m: float = 0.35,
     max_attempts: int | None = None,
+    min_roll_deg: float = 0.0,
+    min_tilt_deg: float = 0.0,
 ) -> GoalSamples:
     """Draw ``n`` goals whose target view is fully inside the image (see the module doc).
 
@@ -136,6 +142,9 @@ def sample_goals(
     focal_length_px, image_size_px, margin_px, min_depth_m : the view test of
         :func:`goal_in_view`
     max_attempts : give up after this many candidates (default ``1000 * n + 1000``)
+    min_roll_deg : smallest ``|roll|``, degrees, in ``[0, max_roll_deg]``; ``|roll|`` is
+        then uniform in ``[min_roll_deg, max_roll_deg]``, its sign either way
+    min_tilt_deg : smallest tilt, degrees, in ``[0, max_tilt_deg]``
 
     Raises
     ------
@@ -149,6 +158,10 @@ def sample_goals(
         raise ValueError(f"max_roll_deg must be in [0, 180], got {max_roll_deg}")
     if not 0.0 <= max_tilt_deg < 90.0:
         raise ValueError(f"max_tilt_deg must be in [0, 90), got {max_tilt_deg}")
+    if not 0.0 <= min_roll_deg <= max_roll_deg:
+        raise ValueError(f"min_roll_deg must be in [0, max_roll_deg = {max_roll_deg}], got {min_roll_deg}")
+    if not 0.0 <= min_tilt_deg <= max_tilt_deg:
+        raise ValueError(f"min_tilt_deg must be in [0, max_tilt_deg = {max_tilt_deg}], got {min_tilt_deg}")
     box = np.asarray(translation_box_m, dtype=float)
     if box.shape != (3, 2) or np.any(box[:, 0] > box[:, 1]):
         raise ValueError(f"translation_box_m must be (3, 2) rows of [low, high], got {box.tolist()}")
@@ -159,6 +172,8 @@ def sample_goals(
 
     rng = np.random.default_rng(seed)
     cos_max = np.cos(np.radians(max_tilt_deg))
+    cos_min = np.cos(np.radians(min_tilt_deg))  # exactly 1.0 at the default 0
+    roll_span = max_roll_deg - min_roll_deg
     rows: list[tuple] = []
     attempts = 0
     while len(rows) < n:
@@ -168,8 +183,10 @@ def sample_goals(
                 "widen the image margin or shrink the ranges"
             )
         attempts += 1
-        roll = rng.uniform(-max_roll_deg, max_roll_deg)
-        tilt = np.degrees(np.arccos(rng.uniform(cos_max, 1.0)))
+        # one draw for the roll whatever the range: at min_roll_deg = 0 this is uniform(-max, max) exactly
+        x = rng.uniform(-roll_span, roll_span)
+        roll = x + np.copysign(min_roll_deg, x)
+        tilt = np.degrees(np.arccos(rng.uniform(cos_max, cos_min)))
         axis_angle = rng.uniform(0.0, 360.0)
         t = rng.uniform(box[:, 0], box[:, 1])
         a = np.radians(axis_angle)
