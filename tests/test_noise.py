@@ -100,8 +100,8 @@ def test_settings_follow_the_noise_unless_the_run_sets_them():
     noisy = Settings.resolve(RunConfig(), 0.5, 6)
     assert noisy.settle_steps == 10 and noisy.exploration_frames == 10
     assert noisy.exploration_step_rad == pytest.approx(0.05)
-    assert noisy.teach_frames == 52  # (0.5 / 0.07)^2
-    assert noisy.tolerance_px == pytest.approx(convergence_tolerance_px(0.5, 6, 10, 52))
+    assert noisy.teach_frames == 205  # (0.5 / 0.035)^2
+    assert noisy.tolerance_px == pytest.approx(convergence_tolerance_px(0.5, 6, 10, 205))
     assert 0.4 < noisy.tolerance_px < 1.0
     told = Settings.resolve(RunConfig(tolerance_px=2.0, teach_frames=5, exploration_step_rad=0.01), 0.5, 6)
     assert (told.tolerance_px, told.teach_frames, told.exploration_step_rad) == (2.0, 5, 0.01)

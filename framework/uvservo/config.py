@@ -228,7 +228,7 @@ class RunConfig(BaseModel):
         None,
         ge=1,
         description="frames averaged (robustly) for each teaching view (initial, desired, auxiliary), standing still; "
-        "default: 1 without image noise, else enough to bring the noise of the average to 0.07 px (at most 200)",
+        "default: 1 without image noise, else enough to bring the noise of the average to 0.035 px (at most 1000)",
     )
     teach_baseline_rad: float = Field(
         0.05,

@@ -20,7 +20,7 @@ __all__ = ["pixel_noise", "dither_noise", "feature_noise", "robust_mean", "Setti
 
 _MAD_TO_STD = 1.4826
 #: image noise of an averaged teaching view that the default number of teaching frames aims at, px
-_GOAL_NOISE_PX = 0.07
+_GOAL_NOISE_PX = 0.035
 #: spreads below this are floating-point rounding of the simulation, not image noise, px
 _NUMERICAL_PX = 1e-6  # the standard deviation of a normal distribution per median absolute deviation
 #: dithered views see the image motion's third-order terms (below 1e-4 px for millradian dithers); below
@@ -179,8 +179,9 @@ class Settings:
         pose = math.sqrt(max(noise_px**2 - frame**2, 0.0))
         noisy = noise_px > 0.0
         settle = run.settle_steps or (10 if noisy else 1)
-        # enough frames that the goal view's noise (frame / sqrt(frames)) stays near 0.07 px
-        teach = run.teach_frames or (min(200, max(10, math.ceil((frame / _GOAL_NOISE_PX) ** 2))) if frame > 0 else 1)
+        # enough frames that the goal view's noise (frame / sqrt(frames)) stays near 0.035 px: with six points a
+        # goal view off by 0.07 px moves the goal pose by millimetres along the weakest direction
+        teach = run.teach_frames or (min(1000, max(10, math.ceil((frame / _GOAL_NOISE_PX) ** 2))) if frame > 0 else 1)
         if run.tolerance_px is not None:
             tolerance = run.tolerance_px
         elif noisy:
