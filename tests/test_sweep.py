@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uvservo.cli import main
-from uvservo.errors import ConfigError
+from uvservo.errors import ConfigError, RegistryError
 from uvservo.math.goals import sample_goals
 from uvservo.sweep import (
     ROW_FIELDS,
@@ -80,6 +80,8 @@ def test_sweep_errors_found_when_assembled_name_the_method(tmp_path, capsys):
         load_sweep(_write(tmp_path, VALID.replace(BASE, "nowhere.toml")))
     with pytest.raises(ConfigError, match="Config of method 'a' '.*b.toml' does not exist"):
         load_sweep(_write(tmp_path, VALID + 'config = "b.toml"\n'))
+    with pytest.raises(RegistryError, match="method 'a': Unknown jacobian estimator 'brodyen'. Did you mean 'broyden'"):
+        load_sweep(_write(tmp_path, VALID + 'set = ["estimator.name=brodyen"]\n'))
     sweep = load_sweep(_write(tmp_path, VALID + 'set = ["control.gian=0.3"]\n'))
     with pytest.raises(ConfigError, match="method 'a':(.|\n)*control.gian: unknown key 'gian'; did you mean 'gain'"):
         sweep.validate()

@@ -50,11 +50,11 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Literal, Sequence, TextIO
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator
 
 from uvservo.compare import assemble, dump_toml, read_toml
 from uvservo.config import ComponentConfig, apply_overrides, parse_config
-from uvservo.errors import ConfigError
+from uvservo.errors import ConfigError, RegistryError
 from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M
 
 __all__ = [
@@ -479,7 +479,10 @@ class Sweep:
         for name, m in spec.methods.items():
             cfg = Path(os.path.normpath(root / m.config)) if m.config else self.base_path
             pipe = read_toml(cfg, f"Config of method '{name}'") if m.config else None
-            data, dropped = assemble(self.base, m.set, pipe)
+            try:
+                data, dropped = assemble(self.base, m.set, pipe)
+            except (ConfigError, RegistryError) as err:
+                raise type(err)(f"sweep '{self.path}', method '{name}': {err}") from None
             data = apply_overrides(data, ["run.progress=false"])
             self.methods[name] = Method(name, data, cfg, tuple(m.set), tuple(dropped), m.description)
         sc = spec.scenarios
@@ -581,7 +584,6 @@ class Sweep:
         ConfigError, RegistryError
             Naming the method and condition, and the bad key.
         """
-        from uvservo.errors import RegistryError
         from uvservo.pipeline import Pipeline
 
         if not len(self.goals):
@@ -1020,7 +1022,7 @@ def success_by_roll_figure(sweep: Sweep, rows: Sequence[dict[str, Any]]):
     edges = np.asarray(sweep.spec.report.roll_bins_deg)
     centres = (edges[:-1] + edges[1:]) / 2
     n = len(sweep.conditions)
-    fig = _figure(6.5 * n + 0.5, 4.8, wspace=0.2, bottom=0.24)
+    fig = _figure(6.5 * n + 0.5, 5.0, wspace=0.2, bottom=0.23, top=0.78)
     for c in range(n):
         ax = fig.add_subplot(1, n, c + 1)
         for i, name in enumerate(sweep.methods):
@@ -1037,8 +1039,10 @@ def success_by_roll_figure(sweep: Sweep, rows: Sequence[dict[str, Any]]):
         ax.set_title(f"condition {c}: {sweep.condition_label(c)}", fontsize=10)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
-    fig.suptitle(f"{sweep.spec.title or sweep.path.stem}: success rate against the roll of the goal\n"
-                 f"success = {sweep.spec.criteria.describe()}", fontsize=10)
+    import textwrap
+
+    criteria = textwrap.fill(f"success = {sweep.spec.criteria.describe()}", width=int(14 * (6.5 * n + 0.5)))
+    fig.suptitle(f"{sweep.spec.title or sweep.path.stem}: success rate against the roll of the goal\n{criteria}", fontsize=10)
     return fig
 
 
@@ -1088,6 +1092,18 @@ def _stored(path: Path, expected_hash: str) -> dict[str, Any] | None:
     if (summary.get("sweep") or {}).get("config_hash") != expected_hash:
         return None
     return summary
+
+
+def _write_methods(sweep: Sweep, out: Path, methods: Iterable[str]) -> None:
+    """``out/methods/<name>.toml``: each method's whole pipeline config, which :meth:`Sweep.command` may name."""
+    from uvservo.record import write_atomic
+
+    d = out / "methods"
+    d.mkdir(parents=True, exist_ok=True)
+    for name in methods:
+        m = sweep.methods[name]
+        text = dump_toml(m.data, f"method '{m.name}' of sweep {sweep.path.name}: the pipeline of every trial but the scenario and seed")
+        write_atomic(d / f"{m.name}.toml", lambda f, t=text: f.write(t.encode()))
 
 
 def _chunks(items: list, size: int) -> list[list]:
@@ -1143,11 +1159,7 @@ def run_sweep(
     trials = sweep.trials()
     trial_dir = out / "trials"
     trial_dir.mkdir(parents=True, exist_ok=True)
-    methods_dir = out / "methods"
-    methods_dir.mkdir(parents=True, exist_ok=True)
-    for m in sweep.methods.values():
-        text = dump_toml(m.data, f"method '{m.name}' of sweep {sweep.path.name}: the pipeline of every trial but the scenario and seed")
-        write_atomic(methods_dir / f"{m.name}.toml", lambda f, t=text: f.write(t.encode()))
+    _write_methods(sweep, out, sweep.methods)
 
     criteria = sweep.spec.criteria
     by_id = {t.id: t for t in trials}
@@ -1278,6 +1290,7 @@ def rerun_trial(sweep: Sweep, trial_id: str, out: str | Path) -> Rerun:
     out = Path(out)
     trial = sweep.trial(trial_id)
     sweep.validate()
+    _write_methods(sweep, out, [trial.method])
     summary, arrays = run_trial(sweep.trial_data(trial), records=True)
     d = out / "reruns" / trial.id
     d.mkdir(parents=True, exist_ok=True)
