@@ -233,11 +233,8 @@ class Servo:
                 start_frames, goal_frames = draws(start.points), draws(points_desired)
             else:
                 start_frames, goal_frames = start.frames, desired_frames
-            groups = [
-                np.array([feature.compute(start.points, f, points_desired) for f in frames])
-                for frames in (start_frames, goal_frames)
-                if len(frames) >= 2
-            ]
+            groups = [_frame_features(feature, start.points, frames, points_desired) for frames in (start_frames, goal_frames)]
+            groups = [g for g in groups if len(g) >= 2]
             centred = np.concatenate([g - robust_mean(g) for g in groups])
             if self.run_config.whiten_features and not self.estimator.analytic:
                 whitening = FeatureWhitening.from_samples(centred)
@@ -381,6 +378,19 @@ class Servo:
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
+
+
+def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:
+    """Features ``(K, M)`` of single still frames, for their spread; a frame whose features cannot be computed
+    (with wrong correspondences, a RANSAC draw can find too few points agreeing) is an outlier among them
+    and is left out, as the robust averages leave out its points."""
+    out = []
+    for f in frames:
+        try:
+            out.append(feature.compute(initial, f, desired))
+        except (DegenerateGeometryError, LostFeaturesError):
+            continue
+    return np.array(out)
 
 
 def _check_visible(points: np.ndarray, ids: np.ndarray, label: str) -> None:
