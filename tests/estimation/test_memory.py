@@ -46,13 +46,19 @@ def test_neighbourhood_agrees_with_brute_force(seed, capacity, rebuild_every, n_
 
 
 def test_tree_is_not_rebuilt_on_every_insert():
-    memory = SampleMemory(6, 27, 500)
     rng = np.random.default_rng(0)
+    small = SampleMemory(6, 27, 200)
     for _ in range(1000):
+        small.add(rng.normal(size=6), rng.normal(size=27))
+    # up to 4 x 64 live samples are scanned, without an index
+    assert small.rebuild_every == 64
+    assert small.rebuilds == 0 and not small.indexed
+    assert len(small) == 200 and small.oldest == 800
+    memory = SampleMemory(6, 27, 5000)
+    for _ in range(5000):
         memory.add(rng.normal(size=6), rng.normal(size=27))
-    assert memory.rebuild_every == 22
-    assert memory.rebuilds <= 1000 // 22 + 1
-    assert len(memory) == 500 and memory.oldest == 500
+    assert memory.indexed
+    assert memory.rebuilds <= 5000 // 64 + 1
 
 
 def test_strict_radius_and_errors():

@@ -8,6 +8,8 @@ geometry functions use too.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from uvservo.errors import SingularJacobianError
@@ -22,7 +24,9 @@ def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) 
     if arr.shape != (size,):
         prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must have shape ({size},), got {arr.shape}")
-    if finite and not np.isfinite(arr).all():
+    # x . x is finite exactly when x is, unless it overflows (then the elementwise test decides): a
+    # third of the cost of np.isfinite(x).all() at these sizes, and this runs on every estimator call
+    if finite and not math.isfinite(arr.dot(arr)) and not np.isfinite(arr).all():
         prefix = f"{where}: " if where else ""
         raise ValueError(f"{prefix}{name} must be finite, got {arr}")
     return arr

@@ -6,10 +6,12 @@ over the samples of a joint-space neighbourhood, ``dq_k = q_c - q_k``,
 
 The fit is solved for the correction ``D = J - J_prior`` through one SVD of
 the (weighted) ``dq`` matrix or, with ``mu > 0`` large enough against
-``dq^T dq`` (at least 1e-8 of its trace), through the ``(n, n)`` regularised
-normal equations ``(dq^T dq + mu I) D^T = dq^T (ds - dq J_prior^T)`` by
-Cholesky: the same answer to round-off at a fraction of the cost. The
-diagnostics always come from the singular values of ``dq``. Samples taken along a path do not span joint
+``dq^T dq`` (at least 1e-8 of its trace) and ``dq^T dq + mu I`` well
+conditioned, through the ``(n, n)`` regularised normal equations
+``(dq^T dq + mu I) D^T = dq^T (ds - dq J_prior^T)`` by Cholesky: the same
+answer to round-off. The SVD comes first, as the diagnostics need its
+singular values in any case; they also tell when the normal equations
+cannot pass their conditioning test, which is then not tried. Samples taken along a path do not span joint
 space, so the neighbourhood is often rank-deficient: then ``D`` is zero on
 every direction the samples do not excite (``J`` keeps the prior there) and,
 with ``mu = 0``, the fit is exact along the excited directions (the
@@ -189,13 +191,18 @@ def _singular_values(A):
 def _svd_correction(A, B, regularization, rcond):
     """``D (n, M)`` minimising ``||B - A D||_F^2 + mu ||D||_F^2`` (minimum-norm for ``mu = 0``), and ``sigma``."""
     Ut, sigma, V = _svd(A)
-    smax = float(sigma[0]) if sigma.size else 0.0
+    return _correction_from_svd(Ut, sigma, V, B, regularization, rcond), sigma
+
+
+def _correction_from_svd(Ut, sigma, V, B, regularization, rcond):
+    """The correction of :func:`_svd_correction` from the thin SVD ``A = Ut^T diag(sigma) V^T``."""
     if regularization > 0:
         f = sigma / (sigma * sigma + regularization)
     else:
+        smax = float(sigma[0]) if sigma.size else 0.0
         keep = sigma > rcond * smax if smax > 0 else np.zeros_like(sigma, dtype=bool)
         f = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
-    return (V * f) @ (Ut @ B), sigma
+    return (V * f) @ (Ut @ B)
 
 
 #: The regularised normal equations are solved by Cholesky only when ``mu`` is at
@@ -237,6 +244,22 @@ def _normal_correction(A, B, regularization):
         return None
     D, info = lapack.dpotrs(R, blas.dgemm(1.0, At, B.T, trans_b=1), lower=0, overwrite_b=1)
     return D if info == 0 else None
+
+
+def _normal_equations_may_pass(sigma, n, regularization):
+    """False when the condition test of :func:`_normal_correction` surely fails for ``A`` with singular values ``sigma``.
+
+    That test bounds ``||R||_F ||R^-1||_F``, which is at least ``cond_2(R) =
+    sqrt((sigma_max^2 + mu) / (sigma_min^2 + mu))`` (``sigma_min = 0`` when
+    ``A`` has fewer than ``n`` singular values); a margin keeps rounding from
+    deciding.
+    """
+    if not sigma.size:
+        return True
+    smin = float(sigma[-1]) if sigma.size == n else 0.0
+    smax = float(sigma[0])
+    cond_G = (smax * smax + regularization) / (smin * smin + regularization)  # of A^T A + mu I
+    return cond_G <= _NORMAL_EQUATIONS_MAX_CONDITION * (1.0 + 1e-6)
 
 
 def _minus_map(ds, dq, J):
@@ -281,6 +304,7 @@ def solve_jacobian_lstsq_unchecked(
     regularization: float,
     fit_offset: bool,
     rcond: float = 1e-10,
+    previous: LstsqDiagnostics | None = None,
 ) -> tuple[np.ndarray, LstsqDiagnostics]:
     """:func:`solve_jacobian_lstsq` without its input checks: the fast path.
 
@@ -305,6 +329,9 @@ def solve_jacobian_lstsq_unchecked(
     fit_offset : bool
     rcond : float
         As in :func:`solve_jacobian_lstsq`.
+    previous : LstsqDiagnostics, optional
+        Of the caller's previous fit: which solver to try first (the result
+        does not depend on it beyond round-off).
 
     Returns
     -------
@@ -327,13 +354,26 @@ def solve_jacobian_lstsq_unchecked(
         wsum = float(w.sum())
         K_used = int(np.count_nonzero(w))
     if K > 0:
-        # the diagnostics need the singular values in any case; the correction comes from
-        # the small normal equations when they are safe, else from the full SVD
-        correction = _normal_correction(A, B, regularization) if regularization > 0 else None
-        if correction is None:
-            correction, sigma = _svd_correction(A, B, regularization, rcond)
+        # the diagnostics need the singular values in any case. The correction comes from the small
+        # normal equations when they are safe, else from the SVD. When the previous fit suggests they
+        # will be safe, they are tried first (and the singular values alone computed); else the SVD
+        # comes first, and the normal equations are tried only if its singular values leave them a
+        # chance to pass their test. Either order takes the same path.
+        correction = None
+        if regularization > 0 and previous is not None and _normal_equations_may_pass(
+            previous.singular_values, n, regularization
+        ):
+            correction = _normal_correction(A, B, regularization)
+            if correction is not None:
+                sigma = _singular_values(A)
+            else:
+                correction, sigma = _svd_correction(A, B, regularization, rcond)
         else:
-            sigma = _singular_values(A)
+            Ut, sigma, V = _svd(A)
+            if regularization > 0 and _normal_equations_may_pass(sigma, n, regularization):
+                correction = _normal_correction(A, B, regularization)
+            if correction is None:
+                correction = _correction_from_svd(Ut, sigma, V, B, regularization, rcond)
         J = J0 + correction.T
     else:
         sigma = np.zeros(0)

@@ -1,13 +1,28 @@
 """Bounded sensory-motor memory with joint-space neighbourhood queries.
 
 The paper's ``N(q_c) = {q_p : ||q_c - q_p|| < r, p = 1..P}`` (eq. 6) over the
-last ``P`` samples. Samples live in a ring buffer (FIFO eviction). A
-``scipy.spatial.cKDTree`` indexes the samples present at its last rebuild;
-samples added since then sit in a small unindexed buffer that is searched by
-brute force, and the tree is rebuilt only when that buffer outgrows
-``rebuild_every``. A query thus costs ``O(log P + rebuild_every + K)``, and
-a rebuild ``O(P log P)`` every ``rebuild_every`` inserts. Indexed samples
-evicted since the rebuild are filtered out by sequence number.
+last ``P`` samples. Samples live in a ring buffer (FIFO eviction: the oldest
+goes when a sample beyond ``P`` comes). Every query is exact: the samples it
+returns are those whose distance, computed as ``np.linalg.norm(Q - q_c,
+axis=1)`` computes it, is below ``r``, in insertion order, whatever index
+found them.
+
+How they are found depends on how many samples are live:
+
+- up to ``4 rebuild_every`` (256 by default), by one vectorized scan of them
+  all: no index to build, and the cheapest query at that size;
+- beyond, through ``scipy.spatial.cKDTree`` indexes and an unindexed tail,
+  the samples added since the last rebuild, which is scanned. When the tail
+  outgrows ``rebuild_every``, it is indexed: up to ``64 rebuild_every``
+  (4096) live samples, by rebuilding one tree over them all; beyond, by rebuilding a *recent* tree
+  over itself and the tail, and only once that tree outgrows
+  ``sqrt(4 rebuild_every P)`` samples, the *old* tree over every live
+  sample. A query then costs two tree queries and a scan of at most
+  ``rebuild_every`` samples, and rebuilds ``O(sqrt(P / rebuild_every) log
+  P)`` per insert on average, so that a memory of 10^5 samples answers at
+  about the cost of one of 10^2 (``benchmarks/bench_memory_query.py``).
+  Indexed samples evicted since a rebuild are filtered out by sequence
+  number.
 """
 
 from __future__ import annotations
@@ -21,9 +36,27 @@ from uvservo.estimation.checks import as_vector
 
 __all__ = ["SampleMemory"]
 
-# candidates come from the tree with a slightly larger radius and are then
-# filtered with the exact strict test, so the tree's own rounding never decides
+# candidates come from the trees with a slightly larger radius and are then
+# filtered with the exact strict test, so the trees' own rounding never decides
 _RADIUS_SLACK = 1e-9
+#: default size of the unindexed tail
+_DEFAULT_REBUILD_EVERY = 64
+#: live samples up to this many times ``rebuild_every`` are scanned, never indexed
+_LINEAR_FACTOR = 4
+#: up to this many times ``rebuild_every`` live samples, one tree over all of them is rebuilt each time
+#: (cheaper than querying two trees)
+_ONE_TREE_FACTOR = 64
+
+
+class _Tree:
+    """A KD-tree over the samples with sequence numbers ``first .. upto - 1``."""
+
+    __slots__ = ("tree", "first", "upto")
+
+    def __init__(self, points: np.ndarray, first: int, upto: int):
+        # unbalanced and not compacted: about twice as fast to build, as fast to query
+        self.tree = cKDTree(points, leafsize=32, balanced_tree=False, compact_nodes=False)
+        self.first, self.upto = first, upto
 
 
 class SampleMemory:
@@ -41,8 +74,9 @@ class SampleMemory:
     capacity : int
         P, samples kept; the oldest is evicted beyond it.
     rebuild_every : int, optional
-        Size of the unindexed recent buffer that triggers a tree rebuild;
-        default ``max(16, sqrt(capacity))``.
+        Size of the unindexed recent tail that triggers a rebuild of the
+        recent tree (default 64); memories of up to four times as many live
+        samples are not indexed at all.
     """
 
     def __init__(self, n_joints: int, n_features: int, capacity: int, *, rebuild_every: int | None = None):
@@ -50,13 +84,17 @@ class SampleMemory:
             if int(value) != value or value < low:
                 raise ValueError(f"SampleMemory: {name} must be an integer >= {low}, got {value!r}")
         if rebuild_every is None:
-            rebuild_every = max(16, int(math.isqrt(int(capacity))))
+            rebuild_every = _DEFAULT_REBUILD_EVERY
         if int(rebuild_every) != rebuild_every or rebuild_every < 1:
             raise ValueError(f"SampleMemory: rebuild_every must be an integer >= 1, got {rebuild_every!r}")
         self.n_joints = int(n_joints)
         self.n_features = int(n_features)
         self.capacity = int(capacity)
         self.rebuild_every = int(rebuild_every)
+        self._linear_limit = _LINEAR_FACTOR * self.rebuild_every
+        self._one_tree_limit = _ONE_TREE_FACTOR * self.rebuild_every
+        # the recent tree is folded into the old one beyond this size
+        self._recent_limit = max(self._linear_limit, math.isqrt(_LINEAR_FACTOR * self.rebuild_every * self.capacity))
         self._q = np.empty((self.capacity, self.n_joints))
         self._s = np.empty((self.capacity, self.n_features))
         self.clear()
@@ -68,10 +106,10 @@ class SampleMemory:
         count = getattr(self, "_count", 0)
         self._count = count
         self._first = count
-        self._tree: cKDTree | None = None
-        self._tree_seq = np.empty(0, dtype=np.int64)
-        self._tree_first = count
-        self._tree_upto = count
+        self._old: _Tree | None = None
+        self._recent: _Tree | None = None
+        #: sequence number of the first sample of the unindexed tail
+        self._tail = count
         self.rebuilds = 0
 
     @property
@@ -87,6 +125,11 @@ class SampleMemory:
     def __len__(self) -> int:
         return self._count - self.oldest
 
+    @property
+    def indexed(self) -> bool:
+        """Whether queries go through the trees (more than ``4 rebuild_every`` live samples)."""
+        return self._old is not None or self._recent is not None
+
     def add(self, q: np.ndarray, s: np.ndarray) -> int:
         """Store a sample ``q (n,)`` rad, ``s (M,)``; return its sequence number."""
         q = as_vector(q, self.n_joints, "q", "SampleMemory.add")
@@ -99,10 +142,9 @@ class SampleMemory:
         slot = seq % self.capacity
         self._q[slot] = q
         self._s[slot] = s
-        self._count += 1
-        oldest = max(self._first, self._count - self.capacity)
-        if self._count - max(self._tree_upto, oldest) > self.rebuild_every:
-            self._rebuild()
+        self._count = count = seq + 1
+        if count - self._tail > self.rebuild_every:
+            self._reindex()
         return seq
 
     # -- the unchecked fast path for estimators that call it every step
@@ -133,16 +175,29 @@ class SampleMemory:
     def discard_before(self, seq: int) -> None:
         """Drop every sample with a sequence number below ``seq``."""
         self._first = max(self._first, min(int(seq), self._count))
-        if self._tree is not None and self._tree_seq.size and self._tree_seq[0] < self.oldest:
-            self._rebuild()
+        self._reindex(force=True)
 
-    def _rebuild(self) -> None:
-        seqs = np.arange(self.oldest, self._count, dtype=np.int64)
-        self._tree_seq = seqs
-        self._tree_first = self.oldest  # the tree's point i is sample _tree_first + i
-        self._tree_upto = self._count
-        self._tree = cKDTree(self._q[seqs % self.capacity]) if seqs.size else None
+    # ------------------------------------------------------------ the index
+
+    def _tree(self, first: int, upto: int) -> _Tree:
+        seqs = np.arange(first, upto, dtype=np.int64)
         self.rebuilds += 1
+        return _Tree(self._q[seqs % self.capacity], first, upto)
+
+    def _reindex(self, force: bool = False) -> None:
+        """Fold the tail into the index (or drop the index while few samples are live)."""
+        count, oldest = self._count, self.oldest
+        self._tail = count
+        if count - oldest <= self._linear_limit:
+            self._old = self._recent = None
+            return
+        old = self._old
+        if force or old is None or count - oldest <= self._one_tree_limit or count - old.upto > self._recent_limit:
+            # no old tree yet, samples dropped, few samples, or the recent tree grown too large: index every
+            # live sample anew
+            self._old, self._recent = self._tree(oldest, count), None
+        else:
+            self._recent = self._tree(old.upto, count)
 
     # ------------------------------------------------------------ reading
 
@@ -191,24 +246,54 @@ class SampleMemory:
         Returns ascending ``seqs (K,)``, their ring ``slots (K,)`` (rows of
         ``_q`` and ``_s``), the distances ``(K,)`` and ``Q - q_c (K, n)``.
         """
-        count = self._count
-        oldest = max(self._first, count - self.capacity)
-        start = max(self._tree_upto, oldest)
-        if self._tree is not None:
-            # sorted tree indices, then the recent samples: ascending sequence numbers
-            idx = self._tree.query_ball_point(q_c, radius * (1.0 + _RADIUS_SLACK), return_sorted=True)
-            base = self._tree_first
-            idx.extend(range(start - base, count - base))
-            seqs = np.fromiter(idx, np.int64, len(idx))
-            seqs += base
-            if seqs.size and seqs[0] < oldest:  # evicted since the rebuild
-                seqs = seqs.compress(seqs >= oldest)
-        else:
-            seqs = np.arange(start, count, dtype=np.int64)
-        slots = seqs % self.capacity
+        count, capacity = self._count, self.capacity
+        oldest = max(self._first, count - capacity)
+        old, recent = self._old, self._recent
+        if old is None:
+            # every live sample, scanned in place: they fill slots a .. b of the ring, or a .. end and 0 .. b
+            a, b = oldest % capacity, count % capacity
+            full = count - oldest == capacity
+            if full:
+                diff = self._q - q_c  # every slot is live: scanned by slot, reordered below
+            elif a < b or count == oldest:
+                diff = self._q[a:b] - q_c
+            else:
+                diff = np.concatenate((self._q[a:], self._q[:b])) - q_c
+            # the arithmetic of np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
+            d = np.add.reduce(diff * diff, axis=1)
+            np.sqrt(d, out=d)
+            index = np.flatnonzero(d < radius)
+            if full:
+                if a:  # slots a .. end hold the older samples
+                    split = int(np.searchsorted(index, a))
+                    index = np.concatenate((index[split:], index[:split]))
+                slots = index
+                seqs = slots - a
+                np.remainder(seqs, capacity, out=seqs)
+                seqs += oldest
+            else:
+                seqs = index + oldest
+                slots = index + a
+                if a >= b:
+                    np.remainder(slots, capacity, out=slots)
+            return seqs, slots, d.take(index), diff.take(index, axis=0)
+        # sorted tree indices, then the unindexed tail: ascending sequence numbers
+        wide = radius * (1.0 + _RADIUS_SLACK)
+        idx = old.tree.query_ball_point(q_c, wide, return_sorted=True)
+        parts = [np.asarray(idx, dtype=np.int64) + old.first] if idx else []
+        if recent is not None:
+            idx = recent.tree.query_ball_point(q_c, wide, return_sorted=True)
+            if idx:
+                parts.append(np.asarray(idx, dtype=np.int64) + recent.first)
+        tail = max(self._tail, oldest)
+        if tail < count:
+            parts.append(np.arange(tail, count, dtype=np.int64))
+        seqs = np.concatenate(parts) if len(parts) > 1 else (parts[0] if parts else np.empty(0, dtype=np.int64))
+        if seqs.size and seqs[0] < oldest:  # evicted since the rebuild
+            seqs = seqs.compress(seqs >= oldest)
+        slots = seqs % capacity
         diff = self._q.take(slots, axis=0)
         diff -= q_c
-        # the arithmetic of np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
         d = np.add.reduce(diff * diff, axis=1)
         np.sqrt(d, out=d)
         keep = d < radius

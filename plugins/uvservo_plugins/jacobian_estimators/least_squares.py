@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -45,7 +46,8 @@ class LeastSquaresJacobianEstimatorConfig(HealthConfig):
     rebuild_every: int | None = Field(
         None,
         ge=1,
-        description="unindexed recent samples before the KD-tree is rebuilt; default max(16, sqrt(memory_size))",
+        description="unindexed recent samples before the recent KD-tree is rebuilt (default 64); up to 4 times as "
+        "many live samples are scanned without an index",
     )
     forget_on_reexplore: bool = Field(
         True,
@@ -138,7 +140,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         ``dq (K, n)`` and ``ds (K, M)`` are finite (checked on the way in) and
         ``prior (M, n)`` is the current or exploratory estimate.
         """
-        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self._mu, fit_offset)
+        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self._mu, fit_offset, previous=self.last_diagnostics)
 
     def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""
@@ -161,7 +163,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
                 diff = diff.compress(informative, axis=0)
         dq = np.negative(diff, out=diff)  # q_c - q_p, exactly
         ds = memory.s_buffer.take(slots, axis=0)
-        if self._ref_q is not None:
+        if self._ref_q is not None and self._ref_may_be_near(q_c, radius):
             near = np.einsum("ij,ij->i", q_c - self._ref_q, q_c - self._ref_q) < radius**2
             if near.any():
                 dq = np.concatenate([dq, q_c - self._ref_q[near]])
@@ -171,56 +173,77 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         prior = self._J if c.prior == "previous" else self._J_explore
         return self._solve(dq, ds, prior, fit_offset)
 
+    def _ref_may_be_near(self, q_c: np.ndarray, radius: float) -> bool:
+        """False when no reference sample can be within ``radius`` of ``q_c`` (their bounding ball is too far)."""
+        d = q_c - self._ref_centre
+        # |q_c - q_ref| >= |q_c - centre| - |q_ref - centre|; the slack keeps rounding from deciding
+        return math.sqrt(float(d.dot(d))) < (radius + self._ref_reach) * (1.0 + 1e-9) + 1e-12
+
     # ------------------------------------------------------------ interface
 
     def update(self, q: np.ndarray, s: np.ndarray) -> None:
         """Store a sample ``q (n,)`` rad, ``s (M,)`` and, once initialised, refit at it."""
-        n, m = self._sizes("update")
+        n, m = self._n, self._m
+        if n is None:
+            self._sizes("update")
         where = self._where_update
         q = as_vector(q, n, "q", where)
         s = as_vector(s, m, "s", where)
         memory = self._memory
         secant = None
-        if self._J is not None and len(memory):
+        J = self._J
+        min_step = self.config.min_joint_step_rad
+        if J is not None and len(memory):
             slot = (memory.next_seq - 1) % memory.capacity
             dq = q - memory.q_buffer[slot]
-            if float(blas.dnrm2(dq)) > self.config.min_joint_step_rad:
+            if float(blas.dnrm2(dq)) > min_step:
                 ds = s - memory.s_buffer[slot]
-                self._health.observe(self._J, dq, ds)
+                self._health.observe(J, dq, ds)
                 secant = (dq, ds)
         memory.add_unchecked(q, s)
-        if self._J is None:
+        if J is None:
             return
         J_new, diag = self._fit(q, s)
         self._q_at = q
+        health = self._health
         if J_new is not None:
             self.last_diagnostics = diag
-            self._health.observe_condition(diag.condition)
+            health.observe_condition(diag.condition)
         elif secant is not None and self.config.secant_fallback:
             # a step longer than the radius leaves no neighbours: fold in the
             # one difference there is, as Broyden does, rather than keep a stale J
-            J_new = broyden_update(self._J, *secant, 1.0, min_step=self.config.min_joint_step_rad)
+            J_new = broyden_update(J, *secant, 1.0, min_step=min_step)
         if J_new is not None:
-            accepted = self._health.accept(J_new)
+            accepted = health.accept(J_new)
             if accepted is not None:
                 self._J = accepted
-        if self._health.needs_exploration and self._stale_before is None:
-            self._stale_before = self._memory.next_seq
+        if health.reason is not None and self._stale_before is None:
+            self._stale_before = memory.next_seq
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Estimate ``J (M, n)`` at ``q (n,)`` rad (a copy)."""
-        n, _ = self._sizes("jacobian")
-        q = as_vector(q, n, "q", self._where_jacobian)
+        n = self._n
+        if n is None:
+            self._sizes("jacobian")
+        q_at = self._q_at
+        # the control loop asks at the sample it just fed, the very same array: checked then
+        if q is not q_at:
+            q = as_vector(q, n, "q", self._where_jacobian)
         if self._J is None:
             raise self._no_estimate()
-        # the control loop asks at the sample it just fed, usually the very same array
-        if self._q_at is None or q is self._q_at or (q == self._q_at).all():
+        if q_at is None or q is q_at or (q == q_at).all():
             return self._J.copy()
         # away from the newest sample there is no s(q): fit an affine model over N(q)
         J_here, _ = self._fit(q, None)
         if J_here is None or jacobian_validity(J_here, min_rank=self._health.min_rank) is not None:
             return self._J.copy()
         return J_here
+
+    def needs_exploration(self, q: np.ndarray) -> bool:
+        """True before :meth:`initialize` and while the health tracker requests it."""
+        if q is not self._q_at:  # the sample just fed was checked by update
+            return super().needs_exploration(q)
+        return self._J is None or self._health.reason is not None
 
     def set_noise(self, feature_noise: np.ndarray) -> None:
         """The feature noise ``(M,)`` of one sample; nonzero noise widens the fit (``noisy_*`` settings)."""
@@ -240,6 +263,13 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         s = np.asarray(s, dtype=float).reshape(-1, m)
         self._ref_q = q if self._ref_q is None else np.concatenate([self._ref_q, q])
         self._ref_s = s if self._ref_s is None else np.concatenate([self._ref_s, s])
+        # their bounding ball, to skip the distance test when a query is far from all of them
+        if len(self._ref_q):
+            self._ref_centre = self._ref_q.mean(axis=0)
+            offsets = self._ref_q - self._ref_centre
+            self._ref_reach = float(np.sqrt(np.einsum("ij,ij->i", offsets, offsets)).max())
+        else:
+            self._ref_centre, self._ref_reach = np.zeros(n), -math.inf
 
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with the exploratory Jacobian ``J (M, n)`` measured at ``q (n,)``, ``s (M,)``.
