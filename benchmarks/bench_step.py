@@ -1,10 +1,16 @@
 """Median time of one control step of the reference pipeline, and its parts.
 
-Reference pipeline: kinematic PUMA 560, pinhole camera, trifocal features
-(six-point teaching frame, per-step resection), least-squares Jacobian,
-proportional law; experiment F. Run:
+Reference pipeline (``examples/configs/reference_kinematic.toml``): kinematic
+PUMA 560, pinhole camera, projected points, trifocal features (six-point
+teaching frame, per-step resection), least-squares Jacobian, proportional
+law, intermediate goals along an image-space spiral; experiment F. Run:
 
-    python benchmarks/bench_step.py [--repeats 2000] [--config examples/configs/trifocal_f.toml]
+    python benchmarks/bench_step.py [--repeats 2000] [--config examples/configs/reference_kinematic.toml]
+
+The step is measured in the loop (``record.step_time_s``, steps without
+exploratory motions); the parts are then timed one by one at a state in the
+middle of that run. The parts do not add up to the step exactly: the loop
+also records, checks and branches.
 """
 
 from __future__ import annotations
@@ -17,37 +23,45 @@ import numpy as np
 import uvservo
 from uvservo import Pipeline
 from uvservo.experiments import median_time_us
+from uvservo.servo.schedule import goal_schedule
+from uvservo.servo.stopping import StopRules
 from uvservo.sim import Scene, World
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def loop_step_us(record) -> np.ndarray:
+    """Step times (us) of the steps that sent a command without exploratory motions."""
+    explored = set(record.explorations)
+    return np.array([t * 1e6 for k, t in enumerate(record.step_time_s) if k not in explored and np.isfinite(t)])
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", default=str(ROOT / "examples/configs/trifocal_f.toml"))
+    parser.add_argument("--config", default=str(ROOT / "examples/configs/reference_kinematic.toml"))
     parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--runs", type=int, default=5, help="runs of the loop; the median is over all their steps")
     args = parser.parse_args(argv)
 
     config = uvservo.load_config(args.config, ["run.progress=false"])
     pipe = Pipeline.from_config(config)
-    record = pipe.run(config.scenario)
-    loop_steps = np.array(record.step_time_s)
-    explored = set(record.explorations)
-    plain = np.array([t for k, t in enumerate(loop_steps) if k not in explored and np.isfinite(t)])
-    print(f"run: {record.status} in {record.iterations} iterations ({len(explored)} with exploratory motions)")
-    print(f"control step, measured in the loop: median {np.median(plain) * 1e6:.0f} us over {len(plain)} steps without exploration")
+    records = [pipe.run(config.scenario) for _ in range(args.runs)]
+    record = records[-1]
+    steps = np.concatenate([loop_step_us(r) for r in records])
+    print(f"run: {record.status} in {record.iterations} iterations ({len(record.explorations)} with exploratory motions)")
+    print(f"control step, measured in the loop: median {np.median(steps):.0f} us over {steps.size} steps "
+          f"without exploration ({args.runs} runs)")
 
     # the parts, at a state in the middle of the run
     robot, camera, extractor, feature, estimator, control = (
         pipe.robot, pipe.camera, pipe.extractor, pipe.feature, pipe.estimator, pipe.control)
-    world = World(robot, camera, Scene(record.target_world))
+    world = World(robot, camera, Scene(record.truth.target_world))
     mid = len(record.q) // 2
     world.place(record.q[mid])
     servo = pipe.servo()
     servo.sensing.ids = record.ids
     q = robot.q
-    obs = camera.capture()
-    pts = extractor.extract(obs).aligned(record.ids)
+    pts = servo.sensing.points()
     p_i, p_d, s_d = record.points_initial, record.points_desired, record.s_desired
     s = feature.compute(p_i, pts, p_d)
     estimator.reset(robot.n_joints, s.size)
@@ -58,22 +72,32 @@ def main(argv=None) -> None:
         dq = rng.normal(0, 0.01, q.size)
         estimator.update(q + dq, s + J0 @ dq)
     J = estimator.jacobian(q)
+    goal = goal_schedule(feature, p_i, p_d, s_d, pipe.run_config)
+    stop = StopRules(pipe.run_config, 0.5, 1)
+    limits = robot.joint_limits
+    qdot = control.velocity(s, s_d, J, J0)
+    zero = np.zeros(robot.n_joints)
+
+    def update_and_jacobian():
+        estimator.update(q, s)
+        estimator.needs_exploration(q)
+        return estimator.jacobian(q)
 
     parts = {
         "robot.q": lambda: robot.q,
         "camera.capture": lambda: camera.capture(),
-        "extractor.extract+align": lambda: extractor.extract(obs).aligned(record.ids),
+        "sensing.points (all three)": lambda: servo.sensing.points(),
         "feature.compute": lambda: feature.compute(p_i, pts, p_d),
-        "estimator.update+jacobian": lambda: (estimator.update(q, s), estimator.jacobian(q)),
+        "goal.advance (path)": lambda: goal.advance(pts, s),
+        "stop.check": lambda: stop.check(1, 1.0, pts, p_d, False),
+        "estimator update+jacobian": update_and_jacobian,
         "control.velocity": lambda: control.velocity(s, s_d, J, J0),
+        "control.constrain": lambda: control.constrain(q, qdot, limits, 0.1),
+        "robot.apply_velocity": lambda: robot.apply_velocity(zero, 0.1),
     }
-    total = 0.0
     print(f"{'part':<28}{'median us':>10}")
     for name, fn in parts.items():
-        us = median_time_us(fn, args.repeats)
-        total += us
-        print(f"{name:<28}{us:>10.1f}")
-    print(f"{'sum of parts':<28}{total:>10.1f}")
+        print(f"{name:<28}{median_time_us(fn, args.repeats):>10.1f}")
 
 
 if __name__ == "__main__":

@@ -68,9 +68,11 @@ def main(argv=None) -> None:
     goal_d = float(np.linalg.norm(T_d[:3, 3] - centroid))
     retreat = max(0.0, distances.max() - max(start_d, goal_d))
 
-    config = uvservo.load_config(ROOT / "examples/configs/trifocal_f.toml", ["run.progress=false"])
+    config = uvservo.load_config(ROOT / "examples/configs/reference_kinematic.toml", ["run.progress=false"])
     record = Pipeline.from_config(config).run(config.scenario)
-    ours = np.array([t for k, t in enumerate(record.step_time_s) if k not in set(record.explorations)])
+    explored = set(record.explorations)
+    # the last step sent no command and has no time (NaN)
+    ours = np.array([t for k, t in enumerate(record.step_time_s) if k not in explored and np.isfinite(t)])
 
     print(f"toolbox IBVS ({args.depth} depth): median step {np.median(times) * 1e6:.0f} us over {len(times)} steps, "
           f"max retreat {retreat:.2f} m, final distance to target {distances[-1]:.2f} m")

@@ -17,9 +17,11 @@ quantity built from cameras then has a definite sign along any path.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from uvservo.errors import DegenerateGeometryError
 
@@ -67,6 +69,11 @@ class ProjectiveFrame:
         object.__setattr__(self, "_H", H)
         object.__setattr__(self, "_Hinv", np.linalg.inv(H))
         object.__setattr__(self, "_template", _dlt_template(self.points))
+        object.__setattr__(self, "_points_sum", self.points.sum(axis=0))
+        # the normalization's parts, and the image columns' factor -X, laid out for the products below
+        object.__setattr__(self, "_H_linear", np.ascontiguousarray(H[:2, :2].T))
+        object.__setattr__(self, "_H_offset", H[:2, 2].copy())
+        object.__setattr__(self, "_minus_Xr", -self._template[1])
 
     def camera(self, x: np.ndarray, visible: np.ndarray | None = None) -> np.ndarray:
         """Resect the camera ``(3, 4)`` of a view ``x (N, 2)`` (rows ``visible`` only).
@@ -75,24 +82,40 @@ class ProjectiveFrame:
         DegenerateGeometryError when the points do not determine it.
         """
         if visible is None:
-            X = self.points
-            A, Xr = self._template
-            A = A.copy()
+            X_sum = self._points_sum
+            A = self._template[0].copy()
+            minus_Xr = self._minus_Xr
         else:
             X = self.points[visible]
+            X_sum = X.sum(axis=0)
             x = x[visible]
             A, Xr = _dlt_template(X)
-        H = self._H
-        xn = x @ H[:2, :2].T + H[:2, 2]
-        A[:, 8:12] = -(xn.reshape(-1, 1) * Xr)
-        w, V = np.linalg.eigh(A.T @ A)
+            minus_Xr = -Xr
+        xn = x @ self._H_linear + self._H_offset
+        # the image columns -(u X, v X) row by row (a product with -X is exactly minus the product with X)
+        np.multiply(xn.reshape(-1, 1), minus_Xr, out=A[:, 8:12])
+        w, V = _eigh(A.T @ A)
         if not w[1] > 1e-20 * w[11]:
             raise DegenerateGeometryError(
                 f"the current view does not determine its camera (resection eigenvalue ratio {w[1] / w[11]:.2e})"
             )
         P = self._Hinv @ V[:, 0].reshape(3, 4)
-        P /= np.linalg.norm(P)
-        return P if float(np.sum(X @ P[2])) >= 0 else -P
+        flat = P.ravel()
+        P /= math.sqrt(flat.dot(flat))  # np.linalg.norm(P), without its per-call overhead
+        # cheirality: the points in front on average (sum_k X_k . P[2] = (sum_k X_k) . P[2])
+        return P if float(X_sum.dot(P[2])) >= 0 else -P
+
+
+def _eigh(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and eigenvectors of a symmetric ``(12, 12)`` matrix.
+
+    LAPACK's divide and conquer (what ``np.linalg.eigh`` calls) straight from
+    scipy: at this size numpy's per-call overhead costs as much as the work.
+    """
+    w, V, info = lapack.dsyevd(G, compute_v=1, lower=1)
+    if info != 0:
+        return np.linalg.eigh(G)
+    return w, V
 
 
 def _dlt_template(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

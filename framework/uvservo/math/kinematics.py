@@ -26,6 +26,7 @@ __all__ = [
     "dh_transform",
     "link_frames",
     "forward_kinematics",
+    "DHChain",
     "geometric_jacobian",
     "pose_residual",
     "interpolate_poses",
@@ -206,6 +207,51 @@ def forward_kinematics(dh, q, T_base=None, T_tool=None) -> np.ndarray:
     f, _ = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=False)
     T = _to_matrix(f)
     return T if T_tool is None else T @ np.asarray(T_tool, dtype=float)
+
+
+class DHChain:
+    """Forward kinematics of one arm, its DH table and tool fixed once: for poses at every servo step.
+
+    ``DHChain(dh, T_tool).pose(q)`` equals ``forward_kinematics(dh, q,
+    T_tool=T_tool)`` to the last bit; the table's trigonometry and the checks
+    of ``dh`` and ``T_tool`` are done once, here.
+
+    Parameters
+    ----------
+    dh : (n, 4) array, DH table ``[a, alpha, d, offset]`` (m, rad)
+    T_tool : (4, 4) array, optional, pose of the tool in the last link frame
+    """
+
+    def __init__(self, dh, T_tool=None):
+        dh = _check_dh(dh)
+        self.n = len(dh)
+        self._links = [
+            (float(a), math.cos(alpha), math.sin(alpha), float(d), float(offset)) for a, alpha, d, offset in dh.tolist()
+        ]
+        self._T_tool = None if T_tool is None else _check_transform(T_tool, "T_tool").copy()
+
+    def pose(self, q: np.ndarray) -> np.ndarray:
+        """Pose ``(4, 4)`` of the tool at joints ``q (n,)`` rad (finite; only the length is checked)."""
+        values = q.tolist() if isinstance(q, np.ndarray) else list(q)
+        if len(values) != self.n:
+            raise ValueError(f"q must have shape ({self.n},), got {np.shape(q)}")
+        x0, x1, x2 = 1.0, 0.0, 0.0
+        y0, y1, y2 = 0.0, 1.0, 0.0
+        z0, z1, z2 = 0.0, 0.0, 1.0
+        p0, p1, p2 = 0.0, 0.0, 0.0
+        cos, sin = math.cos, math.sin
+        # the arithmetic of _chain, operation for operation
+        for (a, ca, sa, d, offset), qi in zip(self._links, values):
+            th = qi + offset
+            ct, st = cos(th), sin(th)
+            u0, u1, u2 = ct * x0 + st * y0, ct * x1 + st * y1, ct * x2 + st * y2
+            v0, v1, v2 = ct * y0 - st * x0, ct * y1 - st * x1, ct * y2 - st * x2
+            p0, p1, p2 = p0 + d * z0 + a * u0, p1 + d * z1 + a * u1, p2 + d * z2 + a * u2
+            x0, x1, x2 = u0, u1, u2
+            y0, y1, y2 = ca * v0 + sa * z0, ca * v1 + sa * z1, ca * v2 + sa * z2
+            z0, z1, z2 = ca * z0 - sa * v0, ca * z1 - sa * v1, ca * z2 - sa * v2
+        T = np.array([[x0, y0, z0, p0], [x1, y1, z1, p1], [x2, y2, z2, p2], [0.0, 0.0, 0.0, 1.0]])
+        return T if self._T_tool is None else T @ self._T_tool
 
 
 def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:

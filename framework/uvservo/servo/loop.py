@@ -317,25 +317,37 @@ class Servo:
             return to_loop(feature.compute(p_i, sensing.points(), p_d))
 
         goal = goal_schedule(feature, p_i, p_d, s_d, rc)
+        # read once: neither changes during a run, and attribute reads add up at every step
+        dt, control, explorer = rc.dt_s, self.control, self.explorer
+        analytic, whitened = estimator.analytic, teaching.whitening is not None
+        grow_explore, stall_steps, cap = rc.explore_on_error_growth, rc.explore_on_stall_steps, rc.max_explorations
+        record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
+        s_desired_loop = teaching.s_desired_loop
         for k in range(rc.max_iterations + 1):
             t0 = time.perf_counter()
             q = robot.q
             points = sensing.points()
-            record.t_s.append(k * rc.dt_s)
+            record.t_s.append(k * dt)
             record.q.append(q)
             record.points.append(points)
             if on_step is not None:
                 on_step(k)
             s = feature.compute(p_i, points, p_d)
             record.inliers.append(feature.last_inliers)  # None: every visible point (filled in at the end)
-            if s.shape != s_d.shape or not np.isfinite(s).all():
+            if s.shape != s_d.shape:
                 raise DegenerateGeometryError(
                     f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
                 )
             e = s - s_d
+            ee = float(e @ e)
+            # e . e is finite exactly when s is (s_desired is), unless it overflows: then the elementwise test decides
+            if not math.isfinite(ee) and not np.isfinite(s).all():
+                raise DegenerateGeometryError(
+                    f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
+                )
             record.s.append(s)
             record.error.append(e)
-            enorm = math.sqrt(float(e @ e))
+            enorm = math.sqrt(ee)
             s_target = goal.advance(points, s)
             record.s_goal.append(s_target)
             record.path_t.append(goal.t)
@@ -345,39 +357,49 @@ class Servo:
             if ended:
                 record.status, record.reason = ended
                 return
-            s_loop = to_loop(s)
+            s_loop = to_loop(s) if whitened else s
             estimator.update(q, s_loop)
-            grew = rc.explore_on_error_growth and k > 0 and enorm > previous
+            grew = grow_explore and k > 0 and enorm > previous
             previous = enorm
             if enorm < 0.95 * best:
                 best, since_best = enorm, 0
             else:
                 since_best += 1
-            stalled = rc.explore_on_stall_steps is not None and since_best >= rc.explore_on_stall_steps
+            stalled = stall_steps is not None and since_best >= stall_steps
             if stalled:
                 since_best = 0
-            if not estimator.analytic and (grew or stalled or estimator.needs_exploration(q)):
-                if rc.max_explorations is None or len(record.explorations) < rc.max_explorations:
-                    J_r = self.explorer.jacobian(measure, on_sample=estimator.update)
+            if not analytic and (grew or stalled or estimator.needs_exploration(q)):
+                if cap is None or len(record.explorations) < cap:
+                    J_r = explorer.jacobian(measure, on_sample=estimator.update)
                     estimator.initialize(q, s_loop, J_r)
                     record.explorations.append(k)
                 else:
                     record.declined_explorations.append(k)
             J = estimator.jacobian(q)
-            if rc.record_jacobian:
+            if record_J:
                 record.J.append(J)
-            if rc.record_reference_jacobian:
-                record.nu.append(jacobian_error(self.explorer.jacobian(measure, count=False), J))
-            target = teaching.s_desired_loop if goal.done and teaching.s_desired_loop is not None else to_loop(s_target)
-            qdot = self.control.velocity(s_loop, target, J, J_d)
-            if qdot.shape == (n,) and np.isfinite(qdot).all():
-                qdot = self.control.constrain(q, qdot, limits, rc.dt_s)
-            if qdot.shape != (n,) or not np.isfinite(qdot).all():
+            if record_nu:
+                record.nu.append(jacobian_error(explorer.jacobian(measure, count=False), J))
+            if goal.done and s_desired_loop is not None:
+                target = s_desired_loop
+            else:
+                target = to_loop(s_target) if whitened else s_target
+            qdot = control.velocity(s_loop, target, J, J_d)
+            if _is_command(qdot, n):
+                qdot = control.constrain(q, qdot, limits, dt)
+            if not _is_command(qdot, n):
                 raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
-            robot.apply_velocity(qdot, rc.dt_s)
+            robot.apply_velocity(qdot, dt)
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
+
+
+def _is_command(qdot: np.ndarray, n: int) -> bool:
+    """Whether ``qdot`` is a finite ``(n,)`` array (``qdot . qdot`` finite; the elementwise test if it overflows)."""
+    if qdot.shape != (n,):
+        return False
+    return math.isfinite(float(qdot @ qdot)) or bool(np.isfinite(qdot).all())
 
 
 def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:

@@ -22,6 +22,9 @@ class Sensing:
     def __init__(self, camera: Camera, extractor: FeatureExtractor):
         self.camera, self.extractor = camera, extractor
         self.ids: np.ndarray | None = None
+        # the ids the point order was last compared against, and their bytes
+        self._ids_of: np.ndarray | None = None
+        self._ids_bytes = b""
         #: the last observation captured and what was extracted from it (for images saved beside the run)
         self.last_observation: Observation | None = None
         self.last_extracted: ImagePoints | None = None
@@ -35,9 +38,16 @@ class Sensing:
         """Points of one capture, aligned to :attr:`ids`."""
         self.last_observation = observation = self.camera.capture()
         self.last_extracted = found = self.extractor.extract(observation)
-        if self.ids is None:
-            self.ids = np.array(found.ids, dtype=int)
-        return found.aligned(self.ids)
+        order = self.ids
+        if order is None:
+            self.ids = order = np.array(found.ids, dtype=int)
+        if self._ids_of is not order:
+            self._ids_of, self._ids_bytes = order, order.tobytes()
+        ids = found.ids
+        # the usual case, the same ids in the same order: compared as bytes, a tenth of np.array_equal's cost
+        if ids.dtype == order.dtype and ids.shape == order.shape and ids.tobytes() == self._ids_bytes:
+            return found.xy
+        return found.aligned(order)
 
     def frames(self, count: int) -> list[np.ndarray]:
         """``count`` captures taken standing still."""

@@ -11,6 +11,7 @@ path-independent sign: no reference tensor is needed to keep it continuous.
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from typing import Literal
 
@@ -67,6 +68,7 @@ class FrameFeature(ProjectiveFeature):
         self.frame: ProjectiveFrame | None = None
         self.P_initial = self.P_desired = self.points = None
         self.selected: np.ndarray | None = None
+        self._ransac = False
 
     def start(self, initial, desired, auxiliary=()):
         views = {"initial": initial, "desired": desired}
@@ -77,6 +79,8 @@ class FrameFeature(ProjectiveFeature):
         frame = projective_frame(initial, desired, auxiliary, self.config.refine_iterations)
         self.frame = frame
         self.points = frame.points
+        # the resection of the current camera: RANSAC, or for 'auto' from 8 points on
+        self._ransac = self.config.robust == "ransac" or (self.config.robust == "auto" and len(frame.points) >= 8)
         if self.config.coordinates == "normalized":
             self._N_initial = hartley_normalization(np.asarray(initial, float))[1]
             self._N_current = hartley_normalization(np.asarray(desired, float))[1]
@@ -104,15 +108,17 @@ class FrameFeature(ProjectiveFeature):
         if self.points is None:
             raise DegenerateGeometryError(f"{type(self).__name__}: call start() before compute()")
         current = np.asarray(current, dtype=float)
-        if current.shape != (self.points.shape[0], 2):
+        if current.shape != self.points.shape[:1] + (2,):
             raise ValueError(
                 f"{type(self).__name__}: expected current points of shape ({self.points.shape[0]}, 2), got {current.shape}"
             )
-        all_visible = bool(np.isfinite(current).all())
-        robust = self.config.robust == "ransac" or (self.config.robust == "auto" and len(current) >= 8)
-        if all_visible and not robust:
-            self.last_inliers = None
-            return self._N_current @ self.frame.camera(current)
+        robust = self._ransac
+        if not robust:
+            flat = current.ravel()
+            # x . x is finite exactly when x is (barring overflow, where the elementwise test decides)
+            if math.isfinite(flat.dot(flat)) or np.isfinite(flat).all():
+                self.last_inliers = None
+                return self._N_current @ self.frame.camera(current)
         visible = np.isfinite(current).all(axis=1)
         if visible.sum() < self.min_points:
             lost = np.flatnonzero(~visible).tolist()

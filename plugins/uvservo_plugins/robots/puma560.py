@@ -19,7 +19,7 @@ from uvservo.interfaces import Robot
 from uvservo.math.kinematics import (
     PUMA560_DH,
     PUMA560_JOINT_LIMITS_RAD,
-    forward_kinematics,
+    DHChain,
     inverse_kinematics,
 )
 from uvservo.math.transforms import euler_xyz_deg, make_transform
@@ -122,6 +122,9 @@ class Puma560Robot(Robot, SimulatedRobot):
         self._dh = np.array(PUMA560_DH)
         self._limits = _limits_rad(cfg.joint_limits_deg)
         self._T_flange_cam = make_transform(euler_xyz_deg(cfg.camera_rotation_deg), cfg.camera_translation_m)
+        self._chain = DHChain(self._dh, self._T_flange_cam)
+        # the limits as floats, for the check of every command
+        self._lo, self._hi = self._limits[:, 0].tolist(), self._limits[:, 1].tolist()
         self._q_start = np.array(cfg.q_start_rad, dtype=float)
         self._q = self._q_start.copy()
 
@@ -195,22 +198,29 @@ class Puma560Robot(Robot, SimulatedRobot):
         ``dt``, and :class:`~uvservo.errors.JointLimitError`, without moving,
         when the step would leave the joint limits.
         """
-        qdot = self._joint_vector(qdot, "qdot")
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
+        # the usual command, a finite float (6,) array, checked on floats; anything else the long way
+        if not (
+            type(qdot) is np.ndarray and qdot.dtype == np.float64 and qdot.shape == (6,)
+            and math.isfinite(float(qdot @ qdot))
+        ):
+            qdot = self._joint_vector(qdot, "qdot")
+        if type(dt) is not float:
+            try:
+                dt = float(dt)
+            except (TypeError, ValueError):
+                raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
         if not (math.isfinite(dt) and dt >= 0.0):
             raise ValueError(f"dt must be finite and >= 0 seconds, got {dt}")
         q_next = self._q + qdot * dt
-        self._check_within_limits(q_next, "apply_velocity")
+        if not all(lo <= v <= hi for v, lo, hi in zip(q_next.tolist(), self._lo, self._hi)):
+            self._check_within_limits(q_next, "apply_velocity")
         self._q = q_next
 
     # ------------------------------------------------------------ kinematics
 
     def camera_pose(self) -> np.ndarray:
         """``(4, 4)`` true camera pose ``T_world_cam`` (simulation ground truth)."""
-        return forward_kinematics(self._dh, self._q, T_tool=self._T_flange_cam)
+        return self._chain.pose(self._q)
 
     def inverse_kinematics(self, T_world_cam: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
         """Joints ``(6,)`` radians that put the camera at ``T_world_cam (4, 4)``.
