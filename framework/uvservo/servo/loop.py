@@ -13,6 +13,7 @@ import logging
 import math
 import time
 import traceback
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable, TypeVar
 
@@ -323,7 +324,13 @@ class Servo:
         grow_explore, stall_steps, cap = rc.explore_on_error_growth, rc.explore_on_stall_steps, rc.max_explorations
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
-        for k in range(rc.max_iterations + 1):
+        # with noise that changes between frames the robot jitters about the goal: converged, it ends at the
+        # mean of the poses of the views the convergence test averaged (the mean view is seen from there, to
+        # first order, and it is a convex combination of poses visited, so within the joint limits)
+        settle = teaching.settings.settle_steps if teaching.settings.frame_noise_px > 0 else 1
+        recent: deque[np.ndarray] = deque(maxlen=settle)
+        settled: tuple[str, str] | None = None
+        for k in range(rc.max_iterations + 2):
             t0 = time.perf_counter()
             q = robot.q
             points = sensing.points()
@@ -351,9 +358,21 @@ class Servo:
             s_target = goal.advance(points, s)
             record.s_goal.append(s_target)
             record.path_t.append(goal.t)
+            if settled is not None:
+                record.status, record.reason = settled
+                return
+            recent.append(q)
             ended = stop.check(k, enorm, points, p_d, goal.done)
             if progress:
                 progress.show(k, enorm, stop.image_error_px)
+            if ended and ended[0] == "converged" and settle > 1:
+                settled = ended[0], f"{ended[1]}; ended at the mean of their {settle} poses"
+                qdot = (np.mean(recent, axis=0) - q) / dt
+                robot.apply_velocity(qdot, dt)
+                record.qdot.append(qdot)
+                record.iterations += 1
+                record.step_time_s.append(time.perf_counter() - t0)
+                continue
             if ended:
                 record.status, record.reason = ended
                 return
