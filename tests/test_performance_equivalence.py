@@ -7,7 +7,7 @@ index. No timing here: the figures are in ``benchmarks/``.
 """
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from uvservo.estimation import SampleMemory
@@ -91,3 +91,183 @@ def test_least_squares_estimates_do_not_depend_on_the_index():
     indexed = _walk_estimates(rebuild_every=1)
     for J_scan, J_index in zip(scanned, indexed):
         np.testing.assert_array_equal(J_scan, J_index)
+
+
+# ------------------------------------------------------------------ kinematics
+
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from uvservo.math import kinematics  # noqa: E402
+from uvservo.math.kinematics import (  # noqa: E402
+    PUMA560_DH,
+    PUMA560_JOINT_LIMITS_RAD,
+    DHChain,
+    forward_kinematics,
+    inverse_kinematics,
+    puma560_ik_solutions,
+)
+
+_joint_vectors = st.lists(st.floats(-3.5, 3.5, allow_nan=False), min_size=6, max_size=6).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(q=_joint_vectors, tool=st.booleans())
+def test_dh_chain_is_forward_kinematics_to_the_last_bit(q, tool):
+    T_tool = Rotation.from_euler("xyz", [5, -10, 45], degrees=True).as_matrix() if tool else None
+    T_tool = None if T_tool is None else np.block([[T_tool, np.array([[0.01], [-0.02], [0.06]])], [np.zeros((1, 3)), 1.0]])
+    np.testing.assert_array_equal(DHChain(PUMA560_DH, T_tool).pose(q), forward_kinematics(PUMA560_DH, q, T_tool=T_tool))
+
+
+@settings(max_examples=200, deadline=None)
+@given(rotvec=st.lists(st.floats(-3.2, 3.2, allow_nan=False), min_size=3, max_size=3), scale=st.sampled_from([1.0, 1e-3, 1e-7]))
+def test_rotation_vector_is_scipys_to_the_last_bit(rotvec, scale):
+    R = Rotation.from_rotvec(np.array(rotvec) * scale).as_matrix()
+    np.testing.assert_array_equal(kinematics._rotvec(R), Rotation.from_matrix(R).as_rotvec())
+
+
+def test_rotation_vector_of_a_matrix_that_is_not_a_rotation_goes_through_scipy():
+    R = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_matrix() * (1 + 1e-9)  # not orthonormal to 1e-14
+    np.testing.assert_array_equal(kinematics._rotvec(R), Rotation.from_matrix(R).as_rotvec())
+
+
+@settings(max_examples=60, deadline=None)
+@given(u=st.lists(st.floats(0.02, 0.98), min_size=6, max_size=6))
+def test_closed_form_solutions_reach_the_pose_and_include_the_configuration(u):
+    lo, hi = PUMA560_JOINT_LIMITS_RAD[:, 0], PUMA560_JOINT_LIMITS_RAD[:, 1]
+    q = lo + np.array(u) * (hi - lo)
+    assume(abs(np.sin(q[4])) > 1e-3)  # at the wrist singularity joints 4 and 6 split arbitrarily
+    T = forward_kinematics(PUMA560_DH, q)
+    solutions = puma560_ik_solutions(T)
+    assert 1 <= len(solutions) <= 8
+    for s in solutions:
+        assert np.abs(forward_kinematics(PUMA560_DH, s) - T).max() < 1e-9
+    wrapped = np.angle(np.exp(1j * (solutions - q)))
+    assert np.abs(wrapped).max(axis=1).min() < 1e-7
+
+
+def test_closed_form_ik_takes_the_numerical_branch():
+    """On sampled goals of the reference scenario the closed-form path ends where the numerical one does."""
+    from uvservo.math.goals import sample_goals
+    from uvservo.math.scenario import desired_camera_transform, target_points
+    from uvservo.math.transforms import transform_points
+    from uvservo_plugins.robots.puma560 import Puma560Robot
+
+    robot = Puma560Robot()
+    T0 = robot.camera_pose()
+    points = transform_points(T0, target_points(None))
+    goals = sample_goals(25, 3, pivot="camera")
+    compared = 0
+    for rot, trans in zip(goals.rotation_deg, goals.translation_m):
+        T_d = T0 @ desired_camera_transform(tuple(rot), tuple(trans), "camera", transform_points(np.linalg.inv(T0), points))
+        args = (PUMA560_DH, T_d, robot.q_start, PUMA560_JOINT_LIMITS_RAD)
+        try:
+            numeric = inverse_kinematics(*args, T_tool=robot.T_flange_cam)
+        except Exception:
+            continue
+        closed = inverse_kinematics(*args, T_tool=robot.T_flange_cam, closed_form=True)
+        assert np.abs(closed - numeric).max() < 1e-10
+        compared += 1
+    assert compared >= 20
+
+
+# ------------------------------------------------------------------ geometry
+
+
+from uvservo.geometry.reconstruction import ResectionViews, resect_camera  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_views=st.integers(1, 6), n_points=st.integers(6, 10))
+def test_batched_resection_is_resect_camera_to_the_last_bit(seed, n_views, n_points):
+    rng = np.random.default_rng(seed)
+    X = np.c_[rng.normal(size=(n_points, 3)), np.ones(n_points)]
+    X /= np.linalg.norm(X, axis=1, keepdims=True)
+    views = []
+    for _ in range(n_views):
+        P = np.c_[np.eye(3) + rng.normal(0, 0.1, (3, 3)), rng.normal(0, 0.1, 3) + [0, 0, 3]]
+        h = X @ P.T
+        views.append(800 * h[:, :2] / h[:, 2:] + 500 + rng.normal(0, 0.5, (n_points, 2)))
+    batched = ResectionViews(views).resect(X)
+    for P, x in zip(batched, views):
+        np.testing.assert_array_equal(P, resect_camera(X, x))
+
+
+# ------------------------------------------------------------------ images
+
+
+import cv2  # noqa: E402
+
+from uvservo.interfaces import Observation  # noqa: E402
+
+
+def _blobs_full_image(image, threshold=20, min_area=12, first_level=250, level_step=12, ids=np.arange(6)):
+    """The extraction as it was: components of the whole image."""
+    mask = (image > threshold).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    found = {}
+    for label in range(1, count):
+        x, y, w, h, area = stats[label]
+        if area < min_area:
+            continue
+        window = labels[y : y + h, x : x + w] == label
+        pixels = image[y : y + h, x : x + w]
+        patch = pixels * window.astype(float)
+        level = float(np.median(pixels[window]))
+        pid = int(round((first_level - level) / level_step))
+        total = patch.sum()
+        yy, xx = np.mgrid[y : y + h, x : x + w]
+        found.setdefault(pid, []).append(np.array([(patch * xx).sum() / total + 0.5, (patch * yy).sum() / total + 0.5]))
+    xy = np.full((len(ids), 2), np.nan)
+    for row, pid in enumerate(ids):
+        if len(found.get(int(pid), [])) == 1:
+            xy[row] = found[int(pid)][0]
+    return xy
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_markers=st.integers(0, 8),
+    noise=st.sampled_from([0.0, 0.0, 4.0, 12.0]),
+    radius=st.floats(1.5, 9.0),
+)
+def test_blob_centroids_are_those_of_the_whole_image(seed, n_markers, noise, radius):
+    """Markers anywhere (at the borders, touching, duplicated ids, in noise): the centroids of full-image labelling."""
+    rng = np.random.default_rng(seed)
+    image = np.zeros((120, 160), dtype=np.uint8)
+    for _ in range(n_markers):
+        level = 250 - 12 * int(rng.integers(0, 7))
+        centre = (int(rng.integers(-5, 165)), int(rng.integers(-5, 125)))
+        cv2.circle(image, centre, int(round(radius)), level, -1, lineType=cv2.LINE_AA)
+    if noise:
+        image = np.clip(image + rng.normal(0, noise, image.shape), 0, 255).astype(np.uint8)
+    blobs = __import__("uvservo").make("feature_extractors", "blobs")
+    got = blobs.extract(Observation(image_size=(160, 120), image=image, ids=np.arange(6))).xy
+    np.testing.assert_array_equal(got, _blobs_full_image(image))
+
+
+def test_marker_region_render_holds_every_marker_pixel():
+    """region='markers' draws the box around the markers: every marker pixel of the full render is in it,
+    and the two images differ by TinyRenderer's rounding alone (a rim pixel in a few frames)."""
+    import uvservo
+    from uvservo.math.scenario import DEFAULT_TARGET_POINTS_M
+    from uvservo.math.transforms import euler_xyz_deg, make_transform
+    from uvservo.sim import Scene
+
+    full = uvservo.make("cameras", "pybullet-camera", image_width_px=400, image_height_px=400, focal_length_px=320)
+    box = uvservo.make("cameras", "pybullet-camera", image_width_px=400, image_height_px=400, focal_length_px=320,
+                       region="markers")
+    scene = Scene(DEFAULT_TARGET_POINTS_M)
+    rng = np.random.default_rng(0)
+    differing = 0
+    for _ in range(12):
+        T = make_transform(euler_xyz_deg(rng.uniform(-15, 15, 3) + [0, 0, rng.uniform(-180, 180)]),
+                           rng.uniform(-0.15, 0.15, 3) * [1, 1, 2])
+        a, b = full.render(T, scene).image, box.render(T, scene).image
+        x0, y0, x1, y1 = box._marker_box(T, scene.points_world)
+        outside = a.copy()
+        outside[y0:y1, x0:x1] = 0
+        assert not outside.any()
+        differing += int((a != b).sum())
+    assert differing <= 6

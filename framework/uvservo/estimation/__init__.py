@@ -15,13 +15,14 @@ One topic per module:
 Shapes: joints ``q (n,)`` rad, features ``s (M,)``, Jacobians ``J (M, n)``;
 sample differences are rows, ``dq (K, n)`` and ``ds (K, M)``.
 
-The functions check their inputs, except the ``*_unchecked`` fits
-(``solve_jacobian_lstsq_unchecked``, ``solve_jacobian_irls_unchecked``): the
+The functions check their inputs, except the ``*_unchecked`` ones
+(``solve_jacobian_lstsq_unchecked``, ``solve_jacobian_irls_unchecked``,
+``broyden_update_unchecked``): the
 fast path for callers that check their samples once, as the estimator
 components do, and fit at every servo step.
 """
 
-from uvservo.estimation.broyden import broyden_update
+from uvservo.estimation.broyden import broyden_update, broyden_update_unchecked
 from uvservo.estimation.exploratory import exploratory_jacobian, jacobian_error
 from uvservo.estimation.health import (
     HealthConfig,
@@ -54,6 +55,7 @@ __all__ = [
     "exploratory_jacobian",
     "jacobian_error",
     "broyden_update",
+    "broyden_update_unchecked",
     "rls_update",
     "LstsqDiagnostics",
     "neighbourhood_differences",

@@ -6,7 +6,7 @@ import numpy as np
 
 from uvservo.estimation.checks import as_vector
 
-__all__ = ["broyden_update"]
+__all__ = ["broyden_update", "broyden_update_unchecked"]
 
 
 def broyden_update(
@@ -50,6 +50,12 @@ def broyden_update(
     ds = as_vector(ds, M, "ds", "broyden_update")
     if not 0.0 < alpha < 2.0:
         raise ValueError(f"broyden_update: alpha must be in (0, 2), got {alpha}")
+    return broyden_update_unchecked(J, dq, ds, alpha, min_step)
+
+
+def broyden_update_unchecked(J: np.ndarray, dq: np.ndarray, ds: np.ndarray, alpha: float, min_step: float) -> np.ndarray:
+    """:func:`broyden_update` without its checks: ``J (M, n)``, ``dq (n,)``, ``ds (M,)`` finite float arrays,
+    ``0 < alpha < 2`` (the estimator components check their samples as they arrive)."""
     norm2 = float(dq @ dq)
     if norm2 <= min_step * min_step:
         return J.copy()

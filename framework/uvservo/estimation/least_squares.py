@@ -291,9 +291,8 @@ def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset):
             rms = math.sqrt(float(w @ np.einsum("km,km->k", resid, resid)) / wsum)
     else:
         rms = 0.0
-    return LstsqDiagnostics(
-        n_samples=K_used, singular_values=sv, condition=condition, rank=rank, residual_rms=rms, offset=offset
-    )
+    # positional: the keyword form costs a third more, at every step
+    return LstsqDiagnostics(K_used, sv, condition, rank, rms, offset)
 
 
 def solve_jacobian_lstsq_unchecked(

@@ -27,7 +27,7 @@ from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_points
 from .normalization import hartley_normalization
-from .reconstruction import resect_camera, triangulate_points
+from .reconstruction import ResectionViews, triangulate_points, triangulate_resected
 from .sixpoint import six_point_cameras
 
 __all__ = ["ProjectiveFrame", "projective_frame", "reprojection_errors"]
@@ -194,6 +194,9 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
         )
     _check_not_homographic(x_i, x_d)
     views = [x_i, x_d] + aux
+    # every view is resected from every candidate and along the refinement: prepared once
+    resection = ResectionViews(views)
+    stacked = np.stack(views)
     best = None
     reasons = []
     for k, a in enumerate(aux):
@@ -205,7 +208,8 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
         for cams in solutions:
             try:
                 X = triangulate_points(list(cams), [x_i, a, x_d])
-                score = sum(float(np.sum(reprojection_errors(resect_camera(X, v), X, v) ** 2)) for v in views)
+                resected = resection.resect(X)
+                score = sum(float(np.sum(reprojection_errors(P, X, v) ** 2)) for P, v in zip(resected, views))
             except DegenerateGeometryError as err:
                 reasons.append(f"auxiliary[{k}]: {err}")
                 continue
@@ -218,8 +222,8 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
         )
     X = best[1]
     for _ in range(iterations):
-        X = triangulate_points([resect_camera(X, v) for v in views], views)
-    cams = [resect_camera(X, v) for v in views]
+        X = triangulate_resected(resection.resect(X), stacked)
+    cams = resection.resect(X)
     X = X * np.where(X @ cams[0][2] >= 0, 1.0, -1.0)[:, None]
     errs = np.concatenate([reprojection_errors(P, X, v) for P, v in zip(cams, views)])
     return ProjectiveFrame(

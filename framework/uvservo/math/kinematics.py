@@ -32,6 +32,7 @@ __all__ = [
     "interpolate_poses",
     "inverse_kinematics",
     "inverse_kinematics_path",
+    "puma560_ik_solutions",
 ]
 
 #: Unimation PUMA 560, standard DH ``[a, alpha, d, offset]`` per joint (m, rad),
@@ -274,6 +275,11 @@ def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
         _check_dh(dh)
         _check_q(q, len(dh))
     last, frames = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=True)
+    return _jacobian_from_frames(last, frames, T_tool)
+
+
+def _jacobian_from_frames(last, frames, T_tool) -> np.ndarray:
+    """:func:`geometric_jacobian` from the frames of :func:`_chain` (``keep=True``)."""
     x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = last
     if T_tool is not None:
         t0, t1, t2 = np.asarray(T_tool, dtype=float)[:3, 3].tolist()
@@ -294,7 +300,45 @@ def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
 
 
 def _rotvec(R: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(R).as_rotvec()
+    """Rotation vector ``(3,)`` of a rotation matrix ``R (3, 3)``: ``Rotation.from_matrix(R).as_rotvec()``.
+
+    For a matrix orthonormal to 1e-14 with a positive determinant (every
+    product of poses here), scipy's own arithmetic (Markley's quaternion, then
+    the rotation vector) in plain floats, to the last bit and at a tenth of
+    its cost (the IK evaluates it at every iteration); anything else through
+    scipy, which orthogonalizes or rejects it.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    g = (
+        m00 * m00 + m01 * m01 + m02 * m02 - 1.0, m10 * m10 + m11 * m11 + m12 * m12 - 1.0,
+        m20 * m20 + m21 * m21 + m22 * m22 - 1.0, m00 * m10 + m01 * m11 + m02 * m12,
+        m00 * m20 + m01 * m21 + m02 * m22, m10 * m20 + m11 * m21 + m12 * m22,
+    )
+    det = m00 * (m11 * m22 - m12 * m21) - m01 * (m10 * m22 - m12 * m20) + m02 * (m10 * m21 - m11 * m20)
+    if not (max(abs(v) for v in g) <= 1e-14 and det > 0.0):
+        return Rotation.from_matrix(R).as_rotvec()
+    trace = m00 + m11 + m22
+    decision = (m00, m11, m22, trace)
+    choice = max(range(4), key=decision.__getitem__)  # the first largest, as argmax
+    if choice == 0:
+        x, y, z, w = 1 - trace + 2 * m00, m10 + m01, m20 + m02, m21 - m12
+    elif choice == 1:
+        x, y, z, w = m01 + m10, 1 - trace + 2 * m11, m21 + m12, m02 - m20
+    elif choice == 2:
+        x, y, z, w = m02 + m20, m12 + m21, 1 - trace + 2 * m22, m10 - m01
+    else:
+        x, y, z, w = m21 - m12, m02 - m20, m10 - m01, 1 + trace
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    if w < 0:
+        x, y, z, w = -x, -y, -z, -w
+    angle = 2 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 2 + a2 / 12 + 7 * a2 * a2 / 2880
+    else:
+        scale = angle / math.sin(angle / 2)
+    return np.array([scale * x, scale * y, scale * z])
 
 
 def pose_residual(T: np.ndarray, T_target: np.ndarray) -> np.ndarray:
@@ -335,14 +379,30 @@ def interpolate_poses(T_a, T_b, n_poses: int) -> np.ndarray:
 def _solve(dh, T_target, q0, lim, T_base, T_tool, tol_m, tol_rad):
     """Bounded Levenberg-Marquardt-like solve (scipy trust-region reflective)."""
     n = len(dh)
+    T0 = None if T_base is None else np.asarray(T_base, dtype=float)
+    R_target_T = T_target[:3, :3].T
+    cache: dict = {}
+
+    def at(q):
+        """The chain's frames, the pose and the pose error at ``q``, computed once per point."""
+        key = q.tobytes()
+        if cache.get("key") != key:
+            last, frames = _chain(dh, q, T0, keep=True)
+            T = _to_matrix(last)
+            T = T if T_tool is None else T @ np.asarray(T_tool, dtype=float)
+            e = np.empty(6)
+            e[:3] = T[:3, 3] - T_target[:3, 3]
+            e[3:] = _rotvec(T[:3, :3] @ R_target_T)
+            cache.update(key=key, last=last, frames=frames, e=e)
+        return cache
 
     def fun(q):
-        return pose_residual(forward_kinematics(dh, q, T_base, T_tool), T_target)
+        return at(q)["e"].copy()
 
     def jac(q):
-        J = geometric_jacobian(dh, q, T_tool, T_base)
-        e_rot = _rotvec(forward_kinematics(dh, q, T_base, T_tool)[:3, :3] @ T_target[:3, :3].T)
-        J[3:] = _inv_left_jacobian_so3(e_rot) @ J[3:]
+        c = at(q)
+        J = _jacobian_from_frames(c["last"], c["frames"], T_tool)
+        J[3:] = _inv_left_jacobian_so3(c["e"][3:]) @ J[3:]
         return J
 
     # keep the start strictly inside the bounds, as trf requires
@@ -356,6 +416,17 @@ def _solve(dh, T_target, q0, lim, T_base, T_tool, tol_m, tol_rad):
     e = fun(q)
     ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
     return q, ep, er, (ep <= tol_m and er <= tol_rad)
+
+
+def _newton_step(dh, T_target, q, T_base, T_tool) -> np.ndarray:
+    """One Gauss-Newton step on the pose error from ``q``, with the Jacobian :func:`_solve` uses."""
+    e = pose_residual(forward_kinematics(dh, q, T_base, T_tool), T_target)
+    J = geometric_jacobian(dh, q, T_tool, T_base)
+    J[3:] = _inv_left_jacobian_so3(e[3:]) @ J[3:]
+    try:
+        return q - np.linalg.solve(J, e)
+    except np.linalg.LinAlgError:
+        return q
 
 
 def _seeds(q_seed: np.ndarray, lim: np.ndarray, n_random: int):
@@ -376,6 +447,134 @@ def _seeds(q_seed: np.ndarray, lim: np.ndarray, n_random: int):
         yield rng.uniform(lim[:, 0], lim[:, 1])
 
 
+# ------------------------------------------------------------------ closed form (PUMA 560)
+
+#: link twists of the PUMA 560's standard DH table, which the closed form relies on
+_PUMA_ALPHAS = (math.pi / 2, 0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0)
+
+
+def _puma_geometry(dh: np.ndarray) -> tuple[float, float, float, float] | None:
+    """``(a2, a3, d3, d4)`` when ``dh (n, 4)`` has the PUMA 560's structure (spherical wrist), else None."""
+    if dh.shape != (6, 4) or not np.allclose(dh[:, 1], _PUMA_ALPHAS, rtol=0.0, atol=1e-12):
+        return None
+    a, d = dh[:, 0], dh[:, 2]
+    if a[0] != 0.0 or a[3] != 0.0 or a[4] != 0.0 or a[5] != 0.0 or d[0] != 0.0 or d[1] != 0.0:
+        return None
+    if d[4] != 0.0 or d[5] != 0.0 or a[1] <= 0.0:
+        return None
+    return float(a[1]), float(a[2]), float(d[2]), float(d[3])
+
+
+def _rot_z(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def puma560_ik_solutions(T_flange, dh=PUMA560_DH) -> np.ndarray:
+    """Every closed-form joint solution ``(k, 6)`` rad, ``k <= 8``, of an arm with the PUMA 560's structure.
+
+    The last link frame (the wrist centre, where the DH table ends) at pose
+    ``T_flange (4, 4)`` in frame 0: shoulder left and right, elbow up and
+    down, wrist flipped or not (Paul, Shimano and Mayer's solution, in the
+    DH convention of :data:`PUMA560_DH`). Angles are in ``(-pi, pi]`` before
+    the table's offsets are taken off; joint limits are not applied, and an
+    unreachable wrist centre gives fewer (or no) solutions. At a wrist
+    singularity (``q5 = 0``) joints 4 and 6 are split arbitrarily.
+
+    Raises ValueError when ``dh`` does not have the PUMA 560's structure
+    (twists ``[pi/2, 0, -pi/2, pi/2, -pi/2, 0]``, a spherical wrist, the
+    shoulder offset in ``d3``).
+    """
+    dh = _check_dh(dh)
+    geometry = _puma_geometry(dh)
+    if geometry is None:
+        raise ValueError("puma560_ik_solutions needs a DH table with the PUMA 560's structure")
+    a2, a3, d3, d4 = geometry
+    T = np.asarray(T_flange, dtype=float)
+    offsets = dh[:, 3]
+    wx, wy, wz = T[:3, 3].tolist()
+    R06 = T[:3, :3]
+    out = []
+    r2 = wx * wx + wy * wy
+    if r2 <= d3 * d3:
+        return np.empty((0, 6))
+    phi = math.atan2(wy, wx)
+    lean = math.asin(d3 / math.sqrt(r2))
+    L2 = math.hypot(a3, d4)
+    beta = math.atan2(d4, a3)
+    for th1 in (phi + lean, phi + math.pi - lean):
+        c1, s1 = math.cos(th1), math.sin(th1)
+        rho = wx * c1 + wy * s1  # the wrist centre in the arm's vertical plane: (rho, wz)
+        D = (rho * rho + wz * wz - a2 * a2 - L2 * L2) / (2.0 * a2 * L2)
+        if abs(D) > 1.0:
+            continue
+        for elbow in (math.acos(D), -math.acos(D)):
+            th3 = elbow - beta
+            th2 = math.atan2(wz, rho) - math.atan2(L2 * math.sin(elbow), a2 + L2 * math.cos(elbow))
+            # R_03 = Rz(th1) Rx(pi/2) Rz(th2 + th3) Rx(-pi/2)
+            R01 = _rot_z(th1) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+            R03 = R01 @ _rot_z(th2 + th3) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+            # R_36 = Rz(th4) Ry(-th5) Rz(th6)
+            R = R03.T @ R06
+            c5 = max(-1.0, min(1.0, float(R[2, 2])))
+            s5 = math.hypot(float(R[0, 2]), float(R[1, 2]))
+            for sign in (1.0, -1.0):
+                th5 = math.atan2(sign * s5, c5)
+                if s5 > 1e-12:
+                    th4 = math.atan2(-sign * R[1, 2], -sign * R[0, 2])
+                    th6 = math.atan2(-sign * R[2, 1], sign * R[2, 0])
+                else:  # q5 = 0 or pi: only th4 -/+ th6 is fixed; all of it in th6
+                    th4 = 0.0
+                    th6 = math.atan2(float(R[1, 0]), float(R[0, 0])) * (1.0 if c5 > 0 else -1.0)
+                theta = np.array([th1, th2, th3, th4, th5, th6])
+                out.append(np.angle(np.exp(1j * (theta - offsets))))
+    return np.array(out).reshape(-1, 6)
+
+
+def _nearest_branch(solutions: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+    """The solution nearest ``q_prev`` once every joint is unwrapped by whole turns to the nearest of it."""
+    unwrapped = q_prev + np.angle(np.exp(1j * (solutions - q_prev)))
+    return unwrapped[int(np.argmin(np.linalg.norm(unwrapped - q_prev, axis=1)))]
+
+
+#: the closed-form path is trusted only while the wrist keeps |sin q5| above this
+#: (nearer its singularity, the numerical continuation may split joints 4 and 6 otherwise)
+_WRIST_CLEARANCE = 0.1
+
+
+def _closed_form_path(geometry_dh, T_path, q_seed, lim, T_base, T_tool) -> np.ndarray | None:
+    """Follow the closed-form branch nearest ``q_seed`` along ``T_path (k, 4, 4)``; None where it is not trusted.
+
+    Not trusted: a pose with no solution, a solution outside the joint
+    limits, or one near the wrist singularity.
+    """
+    T_base_inv = None if T_base is None else invert_rigid(T_base)
+    T_tool_inv = None if T_tool is None else invert_rigid(T_tool)
+    q = q_seed
+    for T in T_path:
+        T_flange = T if T_tool_inv is None else T @ T_tool_inv
+        if T_base_inv is not None:
+            T_flange = T_base_inv @ T_flange
+        solutions = puma560_ik_solutions(T_flange, geometry_dh)
+        if not len(solutions):
+            return None
+        q = _nearest_branch(solutions, q)
+        if abs(math.sin(float(q[4] + geometry_dh[4, 3]))) < _WRIST_CLEARANCE:
+            return None
+        if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
+            return None
+    return q
+
+
+def invert_rigid(T: np.ndarray) -> np.ndarray:
+    """Inverse ``(4, 4)`` of a rigid transform."""
+    out = np.eye(4)
+    R = T[:3, :3]
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ T[:3, 3]
+    return out
+
+
 def inverse_kinematics(
     dh,
     T_target,
@@ -389,6 +588,7 @@ def inverse_kinematics(
     max_step_m: float = 0.05,
     max_step_rad: float = math.radians(10.0),
     n_random_seeds: int = 8,
+    closed_form: bool = False,
 ) -> np.ndarray:
     """Joint angles ``(n,)`` within ``joint_limits`` that put the tool at ``T_target``.
 
@@ -412,6 +612,13 @@ def inverse_kinematics(
     tol_m, tol_rad : accepted position (m) and rotation (rad) error
     max_step_m, max_step_rad : largest step of the path continuation
     n_random_seeds : number of seeds near ``q_seed`` and over the limits to try
+    closed_form : for an arm with the PUMA 560's structure, follow the path by
+        :func:`puma560_ik_solutions` (the branch nearest the previous pose at
+        every step) and polish the end with one Newton step, instead of a
+        numerical solve per step: about 5 times faster, the same branch, and
+        joint angles within ~1e-13 rad of the numerical ones (not to the last
+        bit). Where that path leaves the joint limits, loses its solution or
+        nears the wrist singularity, the numerical continuation runs instead.
 
     Raises
     ------
@@ -435,6 +642,16 @@ def inverse_kinematics(
     dist = float(np.linalg.norm(T_target[:3, 3] - T_start[:3, 3]))
     angle = float(np.linalg.norm(_rotvec(T_start[:3, :3].T @ T_target[:3, :3])))
     n_steps = max(1, math.ceil(dist / max_step_m), math.ceil(angle / max_step_rad))
+    if closed_form and _puma_geometry(dh) is not None:
+        # the PUMA 560's closed form along the same path, one Newton step polishing it: the branch the
+        # numerical continuation reaches, where it can be trusted (else the continuation below)
+        path = interpolate_poses(T_start, T_target, n_steps + 1)[1:] if n_steps > 1 else T_target[None]
+        q = _closed_form_path(dh, path, q_in, lim, T_base, T_tool)
+        if q is not None:
+            q = np.clip(_newton_step(dh, T_target, q, T_base, T_tool), lim[:, 0], lim[:, 1])
+            e = pose_residual(forward_kinematics(dh, q, T_base, T_tool), T_target)
+            if float(np.linalg.norm(e[:3])) <= tol_m and float(np.linalg.norm(e[3:])) <= tol_rad:
+                return q
     best = (math.inf, math.inf, None)
     if n_steps > 1:
         q = q_in

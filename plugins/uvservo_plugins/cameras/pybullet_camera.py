@@ -9,6 +9,8 @@ effects, so ``blobs`` can find and identify the markers.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from pydantic import Field
 
@@ -56,6 +58,14 @@ class PybulletCameraConfig(PinholeModelConfig):
         "anti-alias, and its flat discs put centroids up to 0.18 px off the projection at 1x, 0.08 px at 2x "
         "(at the paper's distances; render time grows with the square)",
     )
+    region: Literal["full", "markers"] = Field(
+        "full",
+        description="'full': TinyRenderer draws every pixel of the image (its time grows with the pixel count: "
+        "about 20 ms at 1000 x 1000); 'markers': only the box around the markers' projections, the rest is "
+        "background (about 5 times faster when the target fills a tenth of the image). The markers must be all "
+        "the world shows. The box's pixels are those of the full image but for TinyRenderer's rounding, which "
+        "differs with the projection: about one frame in fifty has a rim pixel of a marker drawn otherwise",
+    )
 
 
 class PybulletCamera(PinholeModelCamera):
@@ -74,20 +84,42 @@ class PybulletCamera(PinholeModelCamera):
         K[:2] *= k  # the same view at k times the resolution: pixel (i, j) is the block k i.., k j..
         K[0, 2] -= 0.5
         K[1, 2] += 0.5
+        self._K_rendered = K
         self._size_rendered = (c.image_width_px * k, c.image_height_px * k)
         self._projection = opengl_projection(K, *self._size_rendered, c.min_depth_m, c.far_m)
 
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
+        self._world.place_markers(scene.points_world, levels, c.marker_radius_m)
+        k = c.supersampling
+        box = None if c.region == "full" else self._marker_box(T_world_cam, scene.points_world)
+        if box is None:
+            image = self._draw(T_world_cam, *self._size_rendered, self._projection)
+        else:
+            image = np.zeros((c.image_height_px * k, c.image_width_px * k), dtype=np.uint8)
+            x0, y0, x1, y1 = box
+            if x1 > x0 and y1 > y0:
+                K = self._K_rendered.copy()
+                K[0, 2] -= k * x0
+                K[1, 2] -= k * y0
+                w, h = k * (x1 - x0), k * (y1 - y0)
+                image[k * y0 : k * y1, k * x0 : k * x1] = self._draw(
+                    T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m)
+                )
+        if k > 1:  # the mean of each k x k block: anti-aliased edges
+            blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
+            image = np.rint(blocks).astype(np.uint8)
+        return Observation(image_size=self.image_size, image=image, ids=scene.ids)
+
+    def _draw(self, T_world_cam: np.ndarray, width: int, height: int, projection: list[float]) -> np.ndarray:
+        """TinyRenderer's ``height x width`` grey image, background 0."""
         w = self._world
-        w.place_markers(scene.points_world, levels, c.marker_radius_m)
-        width, height = self._size_rendered
         _, _, rgba, _, _ = w.p.getCameraImage(
             width,
             height,
             viewMatrix=opengl_view(T_world_cam),
-            projectionMatrix=self._projection,
+            projectionMatrix=projection,
             shadow=0,
             lightAmbientCoeff=1.0,
             lightDiffuseCoeff=0.0,
@@ -100,8 +132,40 @@ class PybulletCamera(PinholeModelCamera):
         # TinyRenderer clears to white; markers are at most first_level < 255, and flat (no
         # anti-aliasing), so the background is exactly 255 where no marker is drawn
         image[image == 255] = 0
-        k = c.supersampling
-        if k > 1:  # the mean of each k x k block: anti-aliased edges
-            blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
-            image = np.rint(blocks).astype(np.uint8)
-        return Observation(image_size=self.image_size, image=image, ids=scene.ids)
+        return image
+
+    def _marker_box(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> tuple[int, int, int, int] | None:
+        """``(x0, y0, x1, y1)``, pixels of the image, of a box that holds every marker's image; None: render it all.
+
+        Each sphere lies in its cube, and the cube's image in the box of its
+        corners' projections (every corner in front of the camera), widened
+        by 2 px for the renderer's pixel convention.
+        """
+        c = self.config
+        r = c.marker_radius_m
+        R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+        centres = (np.asarray(points_world, dtype=float) - t) @ R  # camera frame: x right, y down, z ahead
+        corners = (centres[:, None, :] + r * _CUBE[None, :, :]).reshape(-1, 3)
+        z = corners[:, 2]
+        ahead = centres[:, 2] > r  # markers wholly in front; those wholly behind never show
+        behind = centres[:, 2] < -r
+        if not np.all(ahead | behind) or np.any(z[np.repeat(ahead, 8)] <= c.min_depth_m):
+            return None  # a marker across the camera plane or the near plane: the full image
+        if not ahead.any():
+            return (0, 0, 0, 0)
+        front = corners[np.repeat(ahead, 8)]
+        K = self.K
+        u = K[0, 0] * front[:, 0] / front[:, 2] + K[0, 2]
+        v = K[1, 1] * front[:, 1] / front[:, 2] + K[1, 2]
+        width, height = c.image_width_px, c.image_height_px
+        x0 = max(0, int(np.floor(u.min())) - 2)
+        y0 = max(0, int(np.floor(v.min())) - 2)
+        x1 = min(width, int(np.ceil(u.max())) + 3)
+        y1 = min(height, int(np.ceil(v.max())) + 3)
+        if (x1 - x0) * (y1 - y0) > 0.5 * width * height:
+            return None  # most of the image: no gain
+        return (x0, y0, max(x0, x1), max(y0, y1))
+
+
+#: corners of the cube [-1, 1]^3
+_CUBE = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])

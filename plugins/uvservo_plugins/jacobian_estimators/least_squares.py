@@ -13,7 +13,7 @@ from uvservo.errors import ConfigError
 from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
 from uvservo.estimation.health import HealthConfig, jacobian_validity
 from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq_unchecked
-from uvservo.estimation.broyden import broyden_update
+from uvservo.estimation.broyden import broyden_update_unchecked
 from uvservo.estimation.memory import SampleMemory
 
 from ._base import SizedJacobianEstimator
@@ -212,7 +212,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         elif secant is not None and self.config.secant_fallback:
             # a step longer than the radius leaves no neighbours: fold in the
             # one difference there is, as Broyden does, rather than keep a stale J
-            J_new = broyden_update(J, *secant, 1.0, min_step=min_step)
+            J_new = broyden_update_unchecked(J, *secant, 1.0, min_step)
         if J_new is not None:
             accepted = health.accept(J_new)
             if accepted is not None:

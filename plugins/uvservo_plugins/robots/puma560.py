@@ -9,6 +9,7 @@ The camera is mounted on the flange (the wrist centre of the DH model) by
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -65,6 +66,12 @@ class Puma560RobotConfig(ComponentConfig):
     )
     joint_limits_deg: tuple[tuple[float, float], ...] | None = Field(
         None, description="(6, 2) lower and upper joint limits, degrees; default: the Robotics Toolbox qlim"
+    )
+    ik: Literal["numeric", "closed-form"] = Field(
+        "numeric",
+        description="inverse kinematics of the simulation's set-up: 'numeric', a solve per step of the pose "
+        "path; 'closed-form', the PUMA 560's closed-form solutions along it, about 5 times faster and the same "
+        "branch, within ~1e-13 rad (which a run's trajectory can amplify into a step more or less)",
     )
 
     @field_validator("q_start_rad", "camera_translation_m", "camera_rotation_deg")
@@ -234,4 +241,6 @@ class Puma560Robot(Robot, SimulatedRobot):
         if T.shape != (4, 4):
             raise ValueError(f"T_world_cam must have shape (4, 4), got shape {T.shape}")
         q_seed = self._joint_vector(q_seed, "q_seed")
-        return inverse_kinematics(self._dh, T, q_seed, self._limits, T_tool=self._T_flange_cam)
+        return inverse_kinematics(
+            self._dh, T, q_seed, self._limits, T_tool=self._T_flange_cam, closed_form=self.config.ik == "closed-form"
+        )
