@@ -248,3 +248,24 @@ def test_ransac_resection_rejects_a_wrong_correspondence_that_least_squares_foll
         if robust == "ransac":
             assert feature.last_inliers.tolist() == [k != 3 for k in range(12)]
     assert values["ransac"] < 1e-6 < 1e-3 < values["off"]
+
+
+def test_a_noisy_run_ends_at_the_mean_of_the_poses_its_convergence_test_averaged():
+    config = uvservo.load_config(REFERENCE, ["run.progress=false", "camera.noise_std_px=0.5"])
+    record = uvservo.Pipeline.from_config(config).run()
+    assert record.converged, record.reason
+    settle = record.settings["settle_steps"]
+    assert settle == 10 and f"ended at the mean of their {settle} poses" in record.reason
+    q = np.asarray(record.q)
+    # the last observed step is taken where the robot went: the mean of the settle_steps poses before it
+    np.testing.assert_allclose(q[-1], q[-1 - settle : -1].mean(axis=0), atol=1e-12)
+    assert record.final_position_error_m < 5e-3 and record.final_rotation_error_deg < 0.5
+
+
+def test_noise_free_runs_neither_average_their_last_poses_nor_lean_on_the_goal_jacobian():
+    config = uvservo.load_config("examples/configs/trifocal_b.toml", ["run.progress=false"])
+    free = uvservo.Pipeline.from_config(config).run(config.scenario)
+    off = uvservo.load_config("examples/configs/trifocal_b.toml", ["run.progress=false", "run.goal_jacobian_px=none"])
+    unblended = uvservo.Pipeline.from_config(off).run(off.scenario)
+    assert "mean of their" not in free.reason
+    np.testing.assert_array_equal(np.asarray(free.q), np.asarray(unblended.q))

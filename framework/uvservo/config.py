@@ -250,6 +250,14 @@ class RunConfig(BaseModel):
     explore_on_error_growth: bool = Field(
         False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
     )
+    goal_jacobian_px: float | None = Field(
+        10.0,
+        gt=0,
+        description="with image noise that changes between frames, within this image error of the final goal the "
+        "law's Jacobian is blended linearly towards J_desired (measured at the goal at teaching, from averaged "
+        "frames), entirely at the tolerance: near the goal the steps are small and the online estimate's samples "
+        "mostly noise; 'none': never",
+    )
     whiten_features: bool = Field(
         True,
         description="with image noise, the loop works in feature coordinates whitened by the feature noise "

@@ -328,6 +328,7 @@ class Servo:
         # mean of the poses of the views the convergence test averaged (the mean view is seen from there, to
         # first order, and it is a convex combination of poses visited, so within the joint limits)
         settle = teaching.settings.settle_steps if teaching.settings.frame_noise_px > 0 else 1
+        blend_px = rc.goal_jacobian_px if teaching.settings.frame_noise_px > 0 and not analytic else None
         recent: deque[np.ndarray] = deque(maxlen=settle)
         settled: tuple[str, str] | None = None
         for k in range(rc.max_iterations + 2):
@@ -403,6 +404,13 @@ class Servo:
                 target = s_desired_loop
             else:
                 target = to_loop(s_target) if whitened else s_target
+            if blend_px is not None and goal.done:
+                # near the goal the robot's steps are small and their differences mostly noise, while J_desired
+                # was measured there with averaged frames: the law leans on it, entirely at the tolerance
+                w = (blend_px - stop.image_error_px) / max(blend_px - stop.tolerance_px, 1e-12)
+                if w > 0.0:
+                    w = min(w, 1.0)
+                    J = w * J_d + (1.0 - w) * J
             qdot = control.velocity(s_loop, target, J, J_d)
             if _is_command(qdot, n):
                 qdot = control.constrain(q, qdot, limits, dt)
