@@ -262,7 +262,7 @@ class SampleMemory:
             # the arithmetic of np.linalg.norm(Q - q_c, axis=1), so ties at the radius agree with it
             d = np.add.reduce(diff * diff, axis=1)
             np.sqrt(d, out=d)
-            index = np.flatnonzero(d < radius)
+            index = (d < radius).nonzero()[0]
             if full:
                 if a:  # slots a .. end hold the older samples
                     split = int(np.searchsorted(index, a))
