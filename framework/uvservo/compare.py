@@ -51,6 +51,7 @@ import numpy as np
 
 from uvservo.config import apply_overrides, parse_config, tomllib
 from uvservo.errors import ConfigError
+from uvservo.plotting import new_figure
 
 __all__ = [
     "PIPELINE_KEY",
@@ -610,18 +611,6 @@ def image_error_px(points: np.ndarray, points_desired: np.ndarray) -> np.ndarray
     return np.max(np.linalg.norm(p - pd, axis=2), axis=1)
 
 
-def _figure(width: float, height: float, **margins):
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:  # pragma: no cover - depends on the install
-        raise ConfigError("figures need matplotlib: pip install 'uvservo[figures]'") from None
-    fig = Figure(figsize=(width, height))
-    fig.subplots_adjust(**{"left": 0.09, "right": 0.97, "bottom": 0.11, "top": 0.88, **margins})
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def _tag(run) -> str:
     status = run.summary.get("status", "")
     return run.label if status == "converged" else f"{run.label} ({status})"
@@ -639,7 +628,7 @@ def _bottom_legend(fig, ax, height_in: float, entries: int) -> None:
 def _log_lines(runs, values, title: str, ylabel: str):
     rows = _legend_rows(len(runs))
     height = 5.0 + 0.22 * rows
-    fig = _figure(9.0, height, bottom=(0.9 + 0.22 * rows) / height, top=1.0 - 0.75 / height)
+    fig = new_figure(9.0, height, left=0.09, right=0.97, bottom=(0.9 + 0.22 * rows) / height, top=1.0 - 0.75 / height)
     ax = fig.add_subplot(1, 1, 1)
     for i, (run, y) in enumerate(zip(runs, values)):
         ok = np.isfinite(y) & (y > 0)
@@ -676,7 +665,7 @@ def camera_path_figure(runs, title: str = ""):
     """The camera-centre paths in 3-D (world frame, metres), the start, the goal(s) and the target points."""
     rows = _legend_rows(len(runs) + 3)
     height = 7.5 + 0.22 * rows
-    fig = _figure(8.0, height, left=0.0, right=0.95, bottom=(0.3 + 0.22 * rows) / height, top=1.0 - 0.6 / height)
+    fig = new_figure(8.0, height, left=0.0, right=0.95, bottom=(0.3 + 0.22 * rows) / height, top=1.0 - 0.6 / height)
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     pts = []
     goals: list[np.ndarray] = []
@@ -732,7 +721,7 @@ def image_paths_figure(runs, title: str = ""):
     n = max(1, len(runs))
     cols = min(3, n)
     rows = -(-n // cols)
-    fig = _figure(4.6 * cols + 0.6, 4.6 * rows + 0.8, left=0.06, right=0.98, bottom=0.06, top=0.9, wspace=0.3, hspace=0.35)
+    fig = new_figure(4.6 * cols + 0.6, 4.6 * rows + 0.8, left=0.06, right=0.98, bottom=0.06, top=0.9, wspace=0.3, hspace=0.35)
     for i, run in enumerate(runs):
         image_panel(fig.add_subplot(rows, cols, i + 1), run, title=_tag(run))
     fig.suptitle(title or "image paths of the target points", fontsize=12)

@@ -39,6 +39,7 @@ __all__ = [
     "image_comparison_figure",
     "save_figure",
     "plot_run",
+    "new_figure",
 ]
 
 _INITIAL, _DESIRED, _MIDDLE = "tab:blue", "tab:red", "black"
@@ -149,7 +150,12 @@ def path_length_m(T_world_cam: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------- panels
-def _figure(width: float, height: float, **margins):
+def new_figure(width: float, height: float, **margins):
+    """A matplotlib ``Figure`` of ``width`` x ``height`` inches on an Agg canvas, with fixed margins.
+
+    ``margins`` override ``subplots_adjust``'s left, right, bottom and top.
+    Raises :class:`~uvservo.errors.ConfigError` without matplotlib.
+    """
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -309,7 +315,7 @@ def joint_panel(ax, run: RunData) -> None:
 
 def run_figure(run: RunData, title: str | None = None):
     """The paper's Figs. 3-8 for one run: camera path, image trajectories, feature MSE, joint angles."""
-    fig = _figure(12.0, 10.5, left=0.07, right=0.97, bottom=0.06, top=0.87, wspace=0.22, hspace=0.28)
+    fig = new_figure(12.0, 10.5, left=0.07, right=0.97, bottom=0.06, top=0.87, wspace=0.22, hspace=0.28)
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     camera_path_panel(ax3, run)
     image_panel(fig.add_subplot(2, 2, 2), run)
@@ -321,7 +327,7 @@ def run_figure(run: RunData, title: str | None = None):
 
 def joint_velocity_figure(run: RunData, title: str | None = None):
     """Commanded joint velocities (rad/s) per iteration."""
-    fig = _figure(8.0, 4.5)
+    fig = new_figure(8.0, 4.5)
     ax = fig.add_subplot(1, 1, 1)
     qdot = run.arrays.get("qdot")
     ax.set_xlabel("iteration k")
@@ -348,7 +354,7 @@ def nu_figure(runs: Sequence[RunData], labels: Sequence[str] | None = None, titl
     recorded = [(r, lab) for r, lab in zip(runs, labels) if r.arrays.get("nu") is not None and np.isfinite(r.arrays["nu"]).any()]
     cols = min(3, max(1, len(recorded)))
     rows = max(1, -(-len(recorded) // cols))
-    fig = _figure(4.6 * cols + 1.0, 3.6 * rows + 0.8, left=0.07 if cols > 1 else 0.1, right=0.98,
+    fig = new_figure(4.6 * cols + 1.0, 3.6 * rows + 0.8, left=0.07 if cols > 1 else 0.1, right=0.98,
                   bottom=0.1 if rows > 1 else 0.14, top=0.88 if rows > 1 else 0.82, wspace=0.18, hspace=0.4)
     fig.suptitle(title or "Jacobian estimation error against the reference Jacobian (eq. 9)", fontsize=12)
     if not recorded:
@@ -388,7 +394,7 @@ def _element_names(M: int) -> list[str]:
 def tensor_elements_figure(run: RunData, title: str | None = None):
     """Fig. 2: (a) the camera path with the initial, a middle and the desired camera; (b) every feature element
     along it, normalized by its largest absolute value over the path."""
-    fig = _figure(14.0, 6.0, left=0.03, right=0.86, bottom=0.1, top=0.88, wspace=0.15)
+    fig = new_figure(14.0, 6.0, left=0.03, right=0.86, bottom=0.1, top=0.88, wspace=0.15)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     camera_path_panel(ax3, run, middle=True)
     ax3.set_title("(a) camera path: initial (blue), halfway (black), desired (red)")
@@ -424,7 +430,7 @@ def tensor_elements_figure(run: RunData, title: str | None = None):
 
 def image_comparison_figure(runs: Sequence[RunData], labels: Sequence[str], title: str):
     """Image trajectories of several runs side by side (Fig. 6)."""
-    fig = _figure(6.0 * len(runs), 6.0, left=0.08, right=0.97, top=0.87, wspace=0.25)
+    fig = new_figure(6.0 * len(runs), 6.0, left=0.08, right=0.97, top=0.87, wspace=0.25)
     for i, (run, label) in enumerate(zip(runs, labels)):
         image_panel(fig.add_subplot(1, len(runs), i + 1), run, title=label)
     fig.suptitle(title, fontsize=12)

@@ -17,6 +17,7 @@ from uvservo.math.interaction import (
 from uvservo.math.projection import intrinsic_matrix
 from uvservo.math.transforms import invert_transform
 
+from .._intrinsics import IntrinsicsConfig
 from ._calibrated import CalibratedArmConfig, CalibratedJacobianEstimator
 
 __all__ = ["CalibratedIbvsJacobianEstimatorConfig", "CalibratedIbvsJacobianEstimator"]
@@ -25,17 +26,9 @@ __all__ = ["CalibratedIbvsJacobianEstimatorConfig", "CalibratedIbvsJacobianEstim
 _MIN_INVERSE_DEPTH_PER_M = 1e-3
 
 
-class CalibratedIbvsJacobianEstimatorConfig(CalibratedArmConfig):
+class CalibratedIbvsJacobianEstimatorConfig(CalibratedArmConfig, IntrinsicsConfig):
     """The calibration classical IBVS assumes: intrinsics, hand-eye, kinematic model and depths."""
 
-    focal_length_px: float = Field(
-        800.0, gt=0, description="calibration assumed (intrinsics): focal length, pixels; default: the pinhole camera's"
-    )
-    principal_point_px: tuple[float, float] = Field(
-        (500.0, 500.0),
-        description="calibration assumed (intrinsics): principal point (cx, cy), pixels; default: the centre of the "
-        "pinhole camera's 1000 x 1000 image",
-    )
     depth: Literal["desired", "estimated"] = Field(
         "desired",
         description="depth Z of each point in the interaction matrix: 'desired', the desired depths Z* (constant); "

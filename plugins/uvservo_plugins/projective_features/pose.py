@@ -6,13 +6,13 @@ import cv2
 import numpy as np
 from pydantic import Field, field_validator
 
-from uvservo.config import ComponentConfig
 from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError
 from uvservo.interfaces import ProjectiveFeature
 from uvservo.math.interaction import pose_feature
 from uvservo.math.projection import intrinsic_matrix
 from uvservo.math.transforms import invert_transform, make_transform
 
+from .._intrinsics import IntrinsicsConfig
 from ._distinct import check_distinct_points
 
 __all__ = ["PoseFeature", "PoseFeatureConfig"]
@@ -32,17 +32,9 @@ _DEFAULT_MODEL_POINTS_M: tuple[tuple[float, float, float], ...] = (
 _MIN_POINTS = 4
 
 
-class PoseFeatureConfig(ComponentConfig):
+class PoseFeatureConfig(IntrinsicsConfig):
     """The calibration the pose feature assumes: intrinsics and the target's 3-D model."""
 
-    focal_length_px: float = Field(
-        800.0, gt=0, description="calibration assumed (intrinsics): focal length, pixels; default: the pinhole camera's"
-    )
-    principal_point_px: tuple[float, float] = Field(
-        (500.0, 500.0),
-        description="calibration assumed (intrinsics): principal point (cx, cy), pixels; default: the centre of the "
-        "pinhole camera's 1000 x 1000 image",
-    )
     model_points_m: tuple[tuple[float, float, float], ...] = Field(
         _DEFAULT_MODEL_POINTS_M,
         min_length=_MIN_POINTS,
