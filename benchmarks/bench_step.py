@@ -78,17 +78,26 @@ def main(argv=None) -> None:
     qdot = control.velocity(s, s_d, J, J0)
     zero = np.zeros(robot.n_joints)
 
+    # the estimator's step along a walk of servo-sized steps from q (a new sample every call, as in the loop)
+    walk = q + np.cumsum(rng.normal(0, 0.005, (args.repeats + 100, q.size)), axis=0)
+    samples = [(x, s + J0 @ (x - q)) for x in walk]
+    state = {"k": 0}
+
     def update_and_jacobian():
-        estimator.update(q, s)
-        estimator.needs_exploration(q)
-        return estimator.jacobian(q)
+        x, s_x = samples[state["k"] % len(samples)]
+        state["k"] += 1
+        estimator.update(x, s_x)
+        estimator.needs_exploration(x)
+        return estimator.jacobian(x)
 
     parts = {
         "robot.q": lambda: robot.q,
         "camera.capture": lambda: camera.capture(),
         "sensing.points (all three)": lambda: servo.sensing.points(),
         "feature.compute": lambda: feature.compute(p_i, pts, p_d),
-        "goal.advance (path)": lambda: goal.advance(pts, s),
+        # the path goal computes the features of its next virtual view whenever it advances (about every
+        # other step of this run)
+        "path goal: a view's features": lambda: feature.compute(p_i, goal.path(0.5), p_d),
         "stop.check": lambda: stop.check(1, 1.0, pts, p_d, False),
         "estimator update+jacobian": update_and_jacobian,
         "control.velocity": lambda: control.velocity(s, s_d, J, J0),
