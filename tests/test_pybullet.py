@@ -104,3 +104,17 @@ def test_the_reference_config_converges_on_b_and_d_measuring_the_rendering_error
     assert rec.status == "converged", rec.reason
     assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
     assert len(rec.explorations) <= 3 and not rec.points_left_image
+
+
+def test_paper_d_converges_in_pybullet_while_marker_4_hides_marker_5():
+    from uvservo.reproduce import ROBOTS
+
+    config = uvservo.load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / "trifocal_d.toml",
+                                 [*ROBOTS["pybullet"], "run.progress=false"])
+    rec = Pipeline.from_config(config).run()
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
+    points = np.asarray(rec.points)
+    hidden = np.flatnonzero(np.isnan(points[:, 5, 0]))
+    assert hidden.size > 0, "on D's way marker 4 passes in front of marker 5"
+    assert not np.isnan(points[:, :5]).any()

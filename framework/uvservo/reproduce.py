@@ -99,21 +99,20 @@ EXPERIMENTS: tuple[Experiment, ...] = (
 NU_ESTIMATORS: tuple[str, ...] = ("least-squares", "robust", "broyden", "rls", "kalman")
 
 #: overrides that put every experiment on a robot; "pybullet" renders the target in PyBullet and
-#: finds the markers with `blobs`, with the settings of examples/configs/pybullet_f.toml at 500 x 500 px
-#: (four times faster to render than 1000 x 1000; focal length, marker size and tolerance scaled with it)
+#: finds the markers with `blobs`, with the camera and run settings of examples/configs/reference.toml
+#: (1000 x 1000 px, f = 800 px; the tolerance and exploration step set for rendered centroids, which the
+#: noise measured at teaching does not fully describe). At 500 x 500 px (four times faster to render) the
+#: rendering error is a larger share of the image motion, and E and D at beta 0.1 and 0.9 lose markers.
 ROBOTS: dict[str, tuple[str, ...]] = {
     "kinematic": (),
     "pybullet": (
         "robot.name='pybullet-puma560'",
         "camera.name='pybullet-camera'",
         "extractor.name='blobs'",
-        "camera.image_width_px=500",
-        "camera.image_height_px=500",
-        "camera.focal_length_px=400",
-        "camera.marker_radius_m=0.02",
-        "run.tolerance_px=0.15",
+        "camera.focal_length_px=800",
+        "run.tolerance_px=0.3",
         "run.settle_steps=3",
-        "run.exploration_step_rad=0.01",
+        "run.exploration_step_rad=0.02",
         "run.path='image-spiral'",
         "run.max_iterations=600",
     ),

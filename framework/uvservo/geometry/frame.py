@@ -106,6 +106,36 @@ class ProjectiveFrame:
         return P if float(X_sum.dot(P[2])) >= 0 else -P
 
 
+    def camera_near(self, x: np.ndarray, visible: np.ndarray, x_hidden: np.ndarray) -> np.ndarray:
+        """The camera ``(3, 4)`` of a view ``x (N, 2)`` with one point too few, given where that point should be.
+
+        Five points give ten equations for the camera's eleven degrees of
+        freedom: the cameras that fit them form a pencil (the two smallest
+        eigenvectors of the DLT system). The one of those that images the
+        hidden point (the one row not ``visible``) nearest ``x_hidden (2,)``,
+        px, its predicted position, in the DLT's algebraic sense, is taken.
+        Unit Frobenius norm, signed by cheirality.
+        """
+        X = self.points[visible]
+        A, Xr = _dlt_template(X)
+        xn = x[visible] @ self._H_linear + self._H_offset
+        np.multiply(xn.reshape(-1, 1), -Xr, out=A[:, 8:12])
+        w, V = _eigh(A.T @ A)
+        if not w[2] > 1e-20 * w[11]:
+            raise DegenerateGeometryError(
+                f"the visible points do not determine a pencil of cameras (eigenvalue ratio {w[2] / w[11]:.2e})"
+            )
+        hidden = self.points[~visible]
+        B, Br = _dlt_template(hidden)
+        hn = np.asarray(x_hidden, dtype=float).reshape(1, 2) @ self._H_linear + self._H_offset
+        np.multiply(hn.reshape(-1, 1), -Br, out=B[:, 8:12])
+        BV = B @ V[:, :2]
+        _, coefficients = np.linalg.eigh(BV.T @ BV)
+        P = self._Hinv @ (V[:, :2] @ coefficients[:, 0]).reshape(3, 4)
+        P /= np.linalg.norm(P)
+        return P if float(self.points[visible].sum(axis=0).dot(P[2])) >= 0 else -P
+
+
 def _eigh(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues (ascending) and eigenvectors of a symmetric ``(12, 12)`` matrix.
 

@@ -29,6 +29,12 @@ from ._distinct import check_distinct_points
 __all__ = ["FrameFeatureConfig", "FrameFeature"]
 
 
+def _project(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Image ``(2,)`` px of the homogeneous scene point ``X (4,)`` under camera ``P (3, 4)``."""
+    h = P @ X
+    return h[:2] / h[2]
+
+
 class FrameFeatureConfig(ComponentConfig):
     robust: Literal["auto", "ransac", "off"] = Field(
         "auto",
@@ -42,6 +48,13 @@ class FrameFeatureConfig(ComponentConfig):
     ransac_iterations: int = Field(200, ge=1, description="RANSAC: most six-point samples drawn per frame")
     refine_iterations: int = Field(
         10, ge=0, description="alternations of resection and triangulation when fixing the frame"
+    )
+    max_hidden_steps: int = Field(
+        10,
+        ge=0,
+        description="steps running on which one point may be missing with exactly one too few left (a marker "
+        "hidden behind another, say): the camera is then the one of the visible points that images the hidden "
+        "point nearest where the last camera computed imaged it; 0: a point too few ends the run",
     )
     coordinates: Literal["normalized", "pixel"] = Field(
         "normalized",
@@ -69,6 +82,9 @@ class FrameFeature(ProjectiveFeature):
         self.P_initial = self.P_desired = self.points = None
         self.selected: np.ndarray | None = None
         self._ransac = False
+        #: the last camera resected from enough points (frame coordinates), and the steps since
+        self._P_last: np.ndarray | None = None
+        self.hidden_steps = 0
 
     def start(self, initial, desired, auxiliary=()):
         views = {"initial": initial, "desired": desired}
@@ -76,6 +92,7 @@ class FrameFeature(ProjectiveFeature):
         check_distinct_points(type(self).__name__, views, self.min_points)
         self._rng = np.random.default_rng(0)  # RANSAC samples: the same in every run
         self.last_inliers = None
+        self._P_last, self.hidden_steps = None, 0
         frame = projective_frame(initial, desired, auxiliary, self.config.refine_iterations)
         self.frame = frame
         self.points = frame.points
@@ -118,19 +135,36 @@ class FrameFeature(ProjectiveFeature):
             # x . x is finite exactly when x is (barring overflow, where the elementwise test decides)
             if math.isfinite(flat.dot(flat)) or np.isfinite(flat).all():
                 self.last_inliers = None
-                return self._N_current @ self.frame.camera(current)
+                self._P_last, self.hidden_steps = self.frame.camera(current), 0
+                return self._N_current @ self._P_last
         visible = np.isfinite(current).all(axis=1)
         if visible.sum() < self.min_points:
-            lost = np.flatnonzero(~visible).tolist()
-            raise LostFeaturesError(
-                f"{type(self).__name__}: points {lost} are missing; {int(visible.sum())} remain "
-                f"but at least {self.min_points} are needed"
-            )
+            return self._N_current @ self._camera_hidden(current, visible)
         if not robust:
             self.last_inliers = visible
-            return self._N_current @ self.frame.camera(current, visible)
-        P, self.last_inliers = self._ransac_camera(current, visible)
+            P = self.frame.camera(current, visible)
+        else:
+            P, self.last_inliers = self._ransac_camera(current, visible)
+        self._P_last, self.hidden_steps = P, 0
         return self._N_current @ P
+
+    def _camera_hidden(self, current: np.ndarray, visible: np.ndarray) -> np.ndarray:
+        """The camera (frame coordinates) of a view with one point too few, held by continuity, or LostFeaturesError."""
+        lost = np.flatnonzero(~visible).tolist()
+        message = (
+            f"{type(self).__name__}: points {lost} are missing; {int(visible.sum())} remain "
+            f"but at least {self.min_points} are needed"
+        )
+        if visible.sum() < self.min_points - 1 or self._P_last is None:
+            raise LostFeaturesError(message)
+        if self.hidden_steps >= self.config.max_hidden_steps:
+            raise LostFeaturesError(f"{message} (for {self.hidden_steps + 1} steps running)")
+        # where the hidden point should be: where the last camera resected imaged it
+        P = self.frame.camera_near(current, visible, _project(self._P_last, self.frame.points[~visible][0]))
+        self.last_inliers = visible
+        self._P_last = P
+        self.hidden_steps += 1
+        return P
 
     def _errors(self, P: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Reprojection distance ``(N,)`` px of every point under camera ``P`` (inf where not seen)."""
