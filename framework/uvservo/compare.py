@@ -49,7 +49,7 @@ from typing import Any, Sequence, TextIO
 
 import numpy as np
 
-from uvservo.config import apply_overrides, parse_config, tomllib
+from uvservo.config import apply_overrides, parse_config, read_toml, tomllib
 from uvservo.errors import ConfigError
 from uvservo.plotting import new_figure
 
@@ -212,32 +212,6 @@ def variants(varies: Sequence[str], adds: Sequence[str] = ()) -> list[Variant]:
 
 
 # ---------------------------------------------------------------- configs
-def read_toml(path: str | Path, what: str = "Config file") -> dict[str, Any]:
-    """The TOML document at ``path`` as a dict.
-
-    Raises
-    ------
-    ConfigError
-        The file is missing, unreadable, not UTF-8 or not TOML; the message
-        names ``what`` and the path.
-    """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{what} '{path}' does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{what} '{path}' is a directory; a TOML file was expected") from None
-    except OSError as err:
-        raise ConfigError(f"{what} '{path}' cannot be read: {err.strerror or err}") from None
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise ConfigError(f"{what} '{path}' is not UTF-8 text; a TOML file was expected") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{what} '{path}' is not valid TOML: {err}") from None
-
-
 def assemble(
     base: dict[str, Any],
     overrides: Sequence[str] = (),

@@ -43,6 +43,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "ComponentConfig",
+    "read_toml",
     "ScenarioConfig",
     "RunConfig",
     "ComponentSpec",
@@ -449,28 +450,41 @@ def _line_error(e: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def load_config(path: str | Path, overrides: list[str] | None = None) -> PipelineConfig:
-    """Read a TOML pipeline config, apply ``dotted.key=value`` overrides, validate."""
+def read_toml(path: str | Path, what: str = "Config file") -> dict[str, Any]:
+    """The TOML document at ``path`` as a dict.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, unreadable, not UTF-8 or not TOML; the message
+        names ``what`` and the path.
+    """
     path = Path(path)
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise ConfigError(f"Config file '{path}' does not exist") from None
+        raise ConfigError(f"{what} '{path}' does not exist") from None
     except IsADirectoryError:
-        raise ConfigError(f"Config file '{path}' is a directory; a TOML file was expected") from None
+        raise ConfigError(f"{what} '{path}' is a directory; a TOML file was expected") from None
     except OSError as err:
-        raise ConfigError(f"Config file '{path}' cannot be read: {err.strerror or err}") from None
+        raise ConfigError(f"{what} '{path}' cannot be read: {err.strerror or err}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ConfigError(
-            f"Config file '{path}' is not UTF-8 text (byte {err.start} is {raw[err.start:err.start + 1]!r}); "
+            f"{what} '{path}' is not UTF-8 text (byte {err.start} is {raw[err.start:err.start + 1]!r}); "
             "a TOML file was expected"
         ) from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"Config file '{path}' is not valid TOML: {err}") from None
+        raise ConfigError(f"{what} '{path}' is not valid TOML: {err}") from None
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> PipelineConfig:
+    """Read a TOML pipeline config, apply ``dotted.key=value`` overrides, validate."""
+    path = Path(path)
+    data = read_toml(path)
     data = apply_overrides(data, overrides or [])
     return parse_config(data, source=f"config '{path}'")
 

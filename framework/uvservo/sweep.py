@@ -52,10 +52,11 @@ from typing import Any, Callable, Iterable, Literal, Sequence, TextIO
 import numpy as np
 from pydantic import Field, ValidationError, field_validator
 
-from uvservo.compare import assemble, dump_toml, read_toml
-from uvservo.config import ComponentConfig, apply_overrides, parse_config
+from uvservo.compare import assemble, dump_toml
+from uvservo.config import ComponentConfig, apply_overrides, parse_config, read_toml
 from uvservo.errors import ConfigError, RegistryError
 from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M
+from uvservo.plotting import new_figure
 
 __all__ = [
     "ScenariosSpec",
@@ -1005,24 +1006,12 @@ def markdown_summary(sweep: Sweep, rows: Sequence[dict[str, Any]], command: str 
 
 
 # ---------------------------------------------------------------- figures
-def _figure(width: float, height: float, **margins):
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:  # pragma: no cover - depends on the install
-        raise ConfigError("figures need matplotlib: pip install 'uvservo[figures]'") from None
-    fig = Figure(figsize=(width, height))
-    fig.subplots_adjust(**{"left": 0.08, "right": 0.97, "bottom": 0.14, "top": 0.84, **margins})
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def success_by_roll_figure(sweep: Sweep, rows: Sequence[dict[str, Any]]):
     """Success rate (%) against |roll| (binned), one line per method, one panel per condition."""
     edges = np.asarray(sweep.spec.report.roll_bins_deg)
     centres = (edges[:-1] + edges[1:]) / 2
     n = len(sweep.conditions)
-    fig = _figure(6.5 * n + 0.5, 5.0, wspace=0.2, bottom=0.23, top=0.78)
+    fig = new_figure(6.5 * n + 0.5, 5.0, wspace=0.2, bottom=0.23, top=0.78)
     for c in range(n):
         ax = fig.add_subplot(1, n, c + 1)
         for i, name in enumerate(sweep.methods):
@@ -1049,7 +1038,7 @@ def success_by_roll_figure(sweep: Sweep, rows: Sequence[dict[str, Any]]):
 def iterations_by_roll_figure(sweep: Sweep, rows: Sequence[dict[str, Any]]):
     """Iterations of every successful trial against its |roll|, one colour per method, one panel per condition."""
     n = len(sweep.conditions)
-    fig = _figure(6.5 * n + 0.5, 4.8, wspace=0.2, bottom=0.24)
+    fig = new_figure(6.5 * n + 0.5, 4.8, wspace=0.2, bottom=0.24, top=0.84)
     for c in range(n):
         ax = fig.add_subplot(1, n, c + 1)
         for i, name in enumerate(sweep.methods):
