@@ -51,7 +51,7 @@ import numpy as np
 
 from uvservo.config import apply_overrides, parse_config, read_toml, tomllib
 from uvservo.errors import ConfigError
-from uvservo.plotting import new_figure
+from uvservo.plotting import equal_axes_3d, new_figure
 
 __all__ = [
     "PIPELINE_KEY",
@@ -672,13 +672,7 @@ def camera_path_figure(runs, title: str = ""):
             cams = np.vstack([cams, target])
         elif target is not None:
             note = " (target out of the box)"
-        allp = cams
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-        ax.set_zlim(mid[2] - half, mid[2] + half)
-        ax.set_box_aspect((1, 1, 1))
+        equal_axes_3d(ax, cams)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")

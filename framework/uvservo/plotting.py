@@ -40,6 +40,7 @@ __all__ = [
     "save_figure",
     "plot_run",
     "new_figure",
+    "equal_axes_3d",
 ]
 
 _INITIAL, _DESIRED, _MIDDLE = "tab:blue", "tab:red", "black"
@@ -150,6 +151,16 @@ def path_length_m(T_world_cam: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------- panels
+def equal_axes_3d(ax, points: np.ndarray) -> None:
+    """Give the 3-D axes ``ax`` one scale on x, y and z, a cube 5 % larger than ``points (K, 3)`` span."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
 def new_figure(width: float, height: float, **margins):
     """A matplotlib ``Figure`` of ``width`` x ``height`` inches on an Agg canvas, with fixed margins.
 
@@ -224,12 +235,7 @@ def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
     if show_target:
         ax.scatter(target[:, 0], target[:, 1], target[:, 2], color="tab:green", s=14, depthshade=False, label="target points")
     pts = with_target if show_target else cams
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] - half, mid[2] + half)
-    ax.set_box_aspect((1, 1, 1))
+    equal_axes_3d(ax, pts)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
