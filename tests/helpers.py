@@ -63,3 +63,9 @@ def entry_point(name: str, value: str, group: str, dist: str) -> md.EntryPoint:
     # EntryPoint is immutable; attach a distribution the way importlib does
     object.__setattr__(ep, "dist", _Dist(dist))
     return ep
+
+
+def brute_force_neighbours(memory, q_c, radius):
+    """Sequence numbers of the samples of ``memory`` within ``radius`` of ``q_c``, by a scan of every one."""
+    seqs, Q, _ = memory.samples()
+    return seqs[np.linalg.norm(Q - q_c, axis=1) < radius]

@@ -10,13 +10,9 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from helpers import brute_force_neighbours
 from uvservo.estimation import SampleMemory
 from uvservo_plugins.jacobian_estimators.least_squares import LeastSquaresJacobianEstimator
-
-
-def _brute_force(memory, q_c, radius):
-    seqs, Q, _ = memory.samples()
-    return seqs[np.linalg.norm(Q - q_c, axis=1) < radius]
 
 
 @settings(max_examples=40, deadline=None)
@@ -43,7 +39,7 @@ def test_memory_neighbourhood_is_the_brute_force_one(seed, capacity, rebuild_eve
         if k % 5 == 0:
             q_c = q + (rng.normal(0.0, radius / 2, 4) if step else 0.0)
             seqs, slots, dist, diff = memory.neighbourhood_unchecked(q_c, radius)
-            np.testing.assert_array_equal(seqs, _brute_force(memory, q_c, radius))
+            np.testing.assert_array_equal(seqs, brute_force_neighbours(memory, q_c, radius))
             np.testing.assert_array_equal(memory.s_buffer[slots, 0], seqs)  # the slots hold those samples
             np.testing.assert_array_equal(diff, memory.q_buffer[slots] - q_c)
             np.testing.assert_array_equal(dist, np.linalg.norm(diff, axis=1))
@@ -65,7 +61,7 @@ def test_memory_goes_through_every_regime():
         memory.add(q, np.array([k, 0.0]))
         regimes.add("scan" if not memory.indexed else ("two trees" if memory._recent is not None else "one tree"))
         if k % 37 == 0:
-            np.testing.assert_array_equal(memory.query(q, 0.1), _brute_force(memory, q, 0.1))
+            np.testing.assert_array_equal(memory.query(q, 0.1), brute_force_neighbours(memory, q, 0.1))
     assert regimes == {"scan", "one tree", "two trees"}
 
 

@@ -5,12 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import brute_force_neighbours
 from uvservo.estimation import SampleMemory
-
-
-def _brute_force(memory, q_c, radius):
-    seqs, Q, _ = memory.samples()
-    return seqs[np.linalg.norm(Q - q_c, axis=1) < radius]
 
 
 @settings(max_examples=60, deadline=None)
@@ -22,7 +18,7 @@ def _brute_force(memory, q_c, radius):
     discard=st.integers(0, 250),
     radius=st.floats(0.05, 1.5),
 )
-def test_neighbourhood_agrees_with_brute_force(seed, capacity, rebuild_every, n_inserts, discard, radius):
+def test_neighbourhood_agrees_withbrute_force_neighbours(seed, capacity, rebuild_every, n_inserts, discard, radius):
     rng = np.random.default_rng(seed)
     memory = SampleMemory(3, 2, capacity, rebuild_every=rebuild_every)
     # coarse grid values make ties and duplicates likely
@@ -31,12 +27,12 @@ def test_neighbourhood_agrees_with_brute_force(seed, capacity, rebuild_every, n_
         assert memory.add(q, np.r_[k, -k]) == k
         if k % 7 == 0:
             q_c = np.round(rng.uniform(-1, 1, size=3), 1)
-            np.testing.assert_array_equal(memory.query(q_c, radius), _brute_force(memory, q_c, radius))
+            np.testing.assert_array_equal(memory.query(q_c, radius), brute_force_neighbours(memory, q_c, radius))
     assert len(memory) == min(n_inserts, capacity)
     memory.discard_before(discard)
     assert len(memory) == max(0, n_inserts - max(discard, n_inserts - capacity))
     for q_c in np.round(rng.uniform(-1, 1, size=(5, 3)), 1):
-        expected = _brute_force(memory, q_c, radius)
+        expected = brute_force_neighbours(memory, q_c, radius)
         seqs, Q, S = memory.neighbours(q_c, radius)
         np.testing.assert_array_equal(seqs, expected)
         # the returned samples are the ones stored under those sequence numbers

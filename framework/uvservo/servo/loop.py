@@ -362,7 +362,8 @@ class Servo:
             if settled is not None:
                 record.status, record.reason = settled
                 return
-            recent.append(q)
+            if settle > 1:
+                recent.append(q)
             ended = stop.check(k, enorm, points, p_d, goal.done)
             if progress:
                 progress.show(k, enorm, stop.image_error_px)
