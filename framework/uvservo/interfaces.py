@@ -19,6 +19,7 @@ interfaces in :mod:`uvservo.sim`, which the servo loop never imports.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar, Sequence
@@ -118,7 +119,15 @@ class ImagePoints:
         ids = np.asarray(self.ids, dtype=int)
         if ids.shape != (len(xy),):
             raise ValueError(f"ImagePoints.ids must have shape ({len(xy)},), got {ids.shape}")
-        missing = ~np.all(np.isfinite(xy), axis=1) if self.missing is None else np.asarray(self.missing, bool)
+        if self.missing is not None:
+            missing = np.asarray(self.missing, bool)
+        else:
+            flat = xy.ravel()
+            # x . x is finite exactly when x is (barring overflow, where the elementwise test decides)
+            if math.isfinite(float(flat.dot(flat))):
+                missing = np.zeros(len(xy), dtype=bool)
+            else:
+                missing = ~np.all(np.isfinite(xy), axis=1)
         if missing.shape != (len(xy),):
             raise ValueError(f"ImagePoints.missing must have shape ({len(xy)},), got {missing.shape}")
         if missing.any():
@@ -233,6 +242,16 @@ class ProjectiveFeature(Component):
         are missing and :class:`~uvservo.errors.DegenerateGeometryError` when
         they do not determine the feature.
         """
+
+    def view_features(self, initial: np.ndarray, views: Sequence[np.ndarray], desired: np.ndarray) -> list[np.ndarray]:
+        """Feature vectors ``s (M,)`` of virtual views ``(N, 2)`` that no camera took (a path's intermediate goals).
+
+        Called after :meth:`start`. A feature that keeps state between the
+        loop's views (a tracked sign, the last camera for a hidden point,
+        a random stream) overrides this so that virtual views leave that
+        state alone; the default calls :meth:`compute` on each.
+        """
+        return [self.compute(initial, v, desired) for v in views]
 
     def start(self, initial: np.ndarray, desired: np.ndarray, auxiliary: Sequence[np.ndarray] = ()) -> np.ndarray:
         """Begin a run; return the desired feature vector ``s_desired (M,)``.

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import lapack
 
 from uvservo.errors import SingularJacobianError
 
-__all__ = ["pseudo_inverse_solve", "adaptive_gain", "saturate", "respect_joint_limits", "clamp_joint_limits"]
+__all__ = [
+    "pseudo_inverse_solve", "adaptive_gain", "saturate", "respect_joint_limits", "within_joint_limits", "clamp_joint_limits",
+]
 
 
 def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max_condition: float = 1e10) -> np.ndarray:
@@ -19,7 +23,9 @@ def pseudo_inverse_solve(J: np.ndarray, e: np.ndarray, damping: float = 0.0, max
     Raises SingularJacobianError when ``J`` is not finite, or (undamped) when
     its condition number exceeds ``max_condition``.
     """
-    if not np.isfinite(J).all():
+    flat = J.ravel()
+    # J . J is finite exactly when J is (barring overflow, where the elementwise test decides)
+    if not math.isfinite(float(flat.dot(flat))) and not np.isfinite(J).all():
         raise SingularJacobianError("the Jacobian has non-finite entries")
     # LAPACK directly: half the per-call cost of np.linalg.svd on a (27, 6) matrix
     U, sv, Vt, info = lapack.dgesdd(J, full_matrices=0)
@@ -54,7 +60,8 @@ def adaptive_gain(error_norm: float, gain_at_zero: float, gain_at_infinity: floa
 
 def saturate(qdot: np.ndarray, max_speed: float) -> np.ndarray:
     """Scale ``qdot`` uniformly so that no component exceeds ``max_speed`` (keeps its direction)."""
-    peak = float(np.abs(qdot).max()) if qdot.size else 0.0
+    # max |x| = max(max x, -min x), exactly; NaN compares false either way
+    peak = max(float(qdot.max()), -float(qdot.min())) if qdot.size else 0.0
     if peak > max_speed:
         return qdot * (max_speed / peak)
     return qdot
@@ -81,6 +88,16 @@ def respect_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt
             )
         scale = min(scale, room / vj)
     return qdot * scale if scale < 1.0 else qdot
+
+
+def within_joint_limits(q: np.ndarray, qdot: np.ndarray, limits: np.ndarray, dt: float, margin: float) -> bool:
+    """Whether :func:`clamp_joint_limits` leaves ``qdot`` as it is: ``q + qdot dt`` keeps ``margin`` inside
+    ``limits (n, 2)``, or each joint outside its margin moves no farther out (its test, on floats)."""
+    for qj, vj, (lo, hi) in zip(q.tolist(), qdot.tolist(), limits.tolist()):
+        step = vj * dt
+        if not (step <= max(hi - margin - qj, 0.0) and step >= min(lo + margin - qj, 0.0)):
+            return False
+    return True
 
 
 def clamp_joint_limits(

@@ -26,7 +26,9 @@ def project_points(K: np.ndarray, T_world_cam: np.ndarray, points_world: np.ndar
     X = (points_world - T_world_cam[:3, 3]) @ R
     h = X @ K.T
     z = X[:, 2]
-    hidden = z < min_depth
-    if hidden.any():
-        z = np.where(hidden, np.nan, z)
+    # the usual view, every point in front: the nearest decides it
+    if z.size and not float(z.min()) >= min_depth:
+        hidden = z < min_depth
+        if hidden.any():
+            z = np.where(hidden, np.nan, z)
     return h[:, :2] / z[:, None]

@@ -34,7 +34,9 @@ class PinholeCamera(PinholeModelCamera):
         if c.noise_std_px > 0:
             xy = xy + self._rng.normal(0.0, c.noise_std_px, xy.shape)
         xy = self._with_outliers(xy)
-        outside = ((xy < 0.0) | (xy > self._size)).any(axis=1)
-        if outside.any():
-            xy[outside] = np.nan
+        # the usual view, every point inside: two reductions decide it (NaN, a point behind, fails them too)
+        if xy.size and not (float(xy.min()) >= 0.0 and float((xy - self._size).max()) <= 0.0):
+            outside = ((xy < 0.0) | (xy > self._size)).any(axis=1)
+            if outside.any():
+                xy[outside] = np.nan
         return Observation(image_size=self.image_size, points=xy, ids=scene.ids)

@@ -10,7 +10,9 @@ from pydantic import AliasChoices, Field, model_validator
 from uvservo.config import ComponentConfig
 from uvservo.errors import SingularJacobianError
 from uvservo.interfaces import ControlLaw
-from uvservo.math.control import adaptive_gain, clamp_joint_limits, pseudo_inverse_solve, respect_joint_limits, saturate
+from uvservo.math.control import (
+    adaptive_gain, clamp_joint_limits, pseudo_inverse_solve, respect_joint_limits, saturate, within_joint_limits,
+)
 
 __all__ = ["ProportionalControlLaw", "ProportionalControlLawConfig"]
 
@@ -69,6 +71,8 @@ class ProportionalControlLaw(ControlLaw):
     """``qdot = -lambda * pinv(beta J_d + (1 - beta) J) (s - s_d)``, saturated."""
 
     Config = ProportionalControlLawConfig
+    #: the blended Jacobian of the last command, for the joint-limit clamping
+    _J_beta: np.ndarray | None = None
 
     def velocity(self, s, s_desired, J, J_desired):
         c = self.config
@@ -79,9 +83,10 @@ class ProportionalControlLaw(ControlLaw):
             raise ValueError(f"s and s_desired must be (M,) of one shape, got {s.shape} and {s_desired.shape}")
         if J.ndim != 2 or J.shape[0] != s.shape[0]:
             raise ValueError(f"J must have shape ({s.shape[0]}, n), got {J.shape}")
-        if c.beta > 0:
+        beta = c.beta
+        if beta > 0:
             if J_desired is None:
-                raise SingularJacobianError(f"beta = {c.beta} needs J_desired, but none was measured")
+                raise SingularJacobianError(f"beta = {beta} needs J_desired, but none was measured")
             J_beta = c.beta * np.asarray(J_desired, float) + (1.0 - c.beta) * J
         else:
             J_beta = J
@@ -98,8 +103,10 @@ class ProportionalControlLaw(ControlLaw):
         if margin is None:
             return qdot
         q, qdot, joint_limits = np.asarray(q, float), np.asarray(qdot, float), np.asarray(joint_limits, float)
-        J_beta = getattr(self, "_J_beta", None)
+        J_beta = self._J_beta
         if c.joint_limit_mode == "clamp" and J_beta is not None and J_beta.shape[1] == qdot.size:
+            if within_joint_limits(q, qdot, joint_limits, dt, margin):
+                return qdot
             damping = c.damping if c.pseudo_inverse == "damped" else 0.0
             return clamp_joint_limits(
                 q, qdot, joint_limits, dt, margin, J_beta, damping, c.max_condition, max_speed=c.max_joint_speed_rad_s

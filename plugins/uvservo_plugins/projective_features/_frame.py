@@ -215,3 +215,24 @@ class FrameFeature(ProjectiveFeature):
     def compute(self, initial, current, desired):
         values = self.values(self.camera(current))
         return values if self._all_selected else values[self.selected]
+
+    def view_features(self, initial, views, desired):
+        """Features of virtual views: each camera resected from every point by least squares.
+
+        A virtual view has no wrong correspondences and no hidden points; it
+        leaves the tracked camera, the inliers and the RANSAC stream of the
+        loop's views as they were.
+        """
+        if self.points is None:
+            raise DegenerateGeometryError(f"{type(self).__name__}: call start() before view_features()")
+        out = []
+        for v in views:
+            v = np.asarray(v, dtype=float)
+            if v.shape != self.points.shape[:1] + (2,) or not np.isfinite(v).all():
+                raise ValueError(
+                    f"{type(self).__name__}: a virtual view must be finite points of shape "
+                    f"({self.points.shape[0]}, 2), got shape {v.shape}"
+                )
+            values = self.values(self._N_current @ self.frame.camera(v))
+            out.append(values if self._all_selected else values[self.selected])
+        return out

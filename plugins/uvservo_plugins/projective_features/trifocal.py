@@ -92,6 +92,11 @@ class TrifocalFeature(FrameFeature):
             return super().compute(initial, current, desired)
         return self._six_point(initial, current, desired)[self.selected]
 
+    def view_features(self, initial, views, desired):
+        if self.config.method == "resection":
+            return super().view_features(initial, views, desired)
+        return [self.compute(initial, v, desired) for v in views]
+
     def _six_point(self, initial, current, desired):
         # the candidate (of up to three) nearest the frame's estimate: continuity
         # with the previous step alone picked wrong roots on E
