@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import blas, lapack
@@ -37,9 +36,8 @@ from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
 __all__ = ["LstsqDiagnostics", "neighbourhood_differences", "solve_jacobian_lstsq", "solve_jacobian_lstsq_unchecked"]
 
 
-@dataclass(frozen=True)
 class LstsqDiagnostics:
-    """What a local fit saw.
+    """What a local fit saw (read-only).
 
     Attributes
     ----------
@@ -54,17 +52,40 @@ class LstsqDiagnostics:
     rank : int
         Singular values above ``rcond * sigma_max``.
     residual_rms : float
-        Weighted RMS of ``||ds_k - J dq_k - c||`` over the samples.
+        Weighted RMS of ``||ds_k - J dq_k - c||`` over the samples. A fit
+        that did not compute it (an estimator's fast path, which never
+        reads it) computes it when first read, from the samples it kept.
     offset : (M,) array or None
         Fitted intercept ``c`` (``fit_offset=True`` only).
     """
 
-    n_samples: int
-    singular_values: np.ndarray
-    condition: float
-    rank: int
-    residual_rms: float
-    offset: np.ndarray | None = None
+    __slots__ = ("_n_samples", "_singular_values", "_condition", "_rank", "_residual_rms", "_offset", "_residual_of")
+
+    def __init__(self, n_samples, singular_values, condition, rank, residual_rms, offset=None, residual_of=None):
+        self._n_samples, self._singular_values, self._condition, self._rank = n_samples, singular_values, condition, rank
+        self._residual_rms, self._offset = residual_rms, offset
+        #: ``(ds_fit, dq_fit, J, w, wsum)`` when residual_rms is computed on first read
+        self._residual_of = residual_of
+
+    n_samples = property(lambda self: self._n_samples)
+    singular_values = property(lambda self: self._singular_values)
+    condition = property(lambda self: self._condition)
+    rank = property(lambda self: self._rank)
+    offset = property(lambda self: self._offset)
+
+    @property
+    def residual_rms(self) -> float:
+        if self._residual_of is not None:
+            ds_fit, dq_fit, J, w, wsum = self._residual_of
+            self._residual_rms = _residual_rms(_minus_map(ds_fit, dq_fit, J), w, wsum)
+            self._residual_of = None
+        return self._residual_rms
+
+    def __repr__(self) -> str:
+        return (
+            f"LstsqDiagnostics(n_samples={self.n_samples}, singular_values={self.singular_values!r}, "
+            f"condition={self.condition!r}, rank={self.rank}, residual_rms={self.residual_rms!r}, offset={self.offset!r})"
+        )
 
 
 def neighbourhood_differences(
@@ -269,8 +290,18 @@ def _minus_map(ds, dq, J):
     return blas.dgemm(-1.0, J.T, dq.T, beta=1.0, c=ds.T, trans_a=1).T
 
 
-def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset):
-    """:class:`LstsqDiagnostics` from the singular values ``sigma`` (descending) and the residuals."""
+def _residual_rms(resid, w, wsum):
+    """The weighted RMS of the residual rows ``resid (K, M)``."""
+    if wsum > 0:
+        if w is None:
+            return float(blas.dnrm2(resid.ravel())) / math.sqrt(wsum)
+        return math.sqrt(float(w @ np.einsum("km,km->k", resid, resid)) / wsum)
+    return 0.0
+
+
+def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset, residual_of=None):
+    """:class:`LstsqDiagnostics` from the singular values ``sigma`` (descending) and the residuals
+    (``resid`` None: from ``residual_of``, when first read)."""
     if sigma.size == n:
         sv = sigma
     else:
@@ -280,19 +311,13 @@ def _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset):
     if smax > 0:
         cut = rcond * smax
         # descending: full rank unless the smallest is at or below the cutoff
-        rank = n if float(sv[-1]) > cut else int(np.count_nonzero(sv > cut))
+        rank = n if float(sv[-1]) > cut else sum(1 for x in sv.tolist() if x > cut)
     else:
         rank = 0
     condition = smax / float(sv[-1]) if rank == n else float("inf")
-    if wsum > 0:
-        if w is None:
-            rms = float(blas.dnrm2(resid.ravel())) / math.sqrt(wsum)
-        else:
-            rms = math.sqrt(float(w @ np.einsum("km,km->k", resid, resid)) / wsum)
-    else:
-        rms = 0.0
+    rms = None if resid is None else _residual_rms(resid, w, wsum)
     # positional: the keyword form costs a third more, at every step
-    return LstsqDiagnostics(K_used, sv, condition, rank, rms, offset)
+    return LstsqDiagnostics(K_used, sv, condition, rank, rms, offset, residual_of)
 
 
 def solve_jacobian_lstsq_unchecked(
@@ -304,6 +329,7 @@ def solve_jacobian_lstsq_unchecked(
     fit_offset: bool,
     rcond: float = 1e-10,
     previous: LstsqDiagnostics | None = None,
+    lazy_residual: bool = False,
 ) -> tuple[np.ndarray, LstsqDiagnostics]:
     """:func:`solve_jacobian_lstsq` without its input checks: the fast path.
 
@@ -331,6 +357,10 @@ def solve_jacobian_lstsq_unchecked(
     previous : LstsqDiagnostics, optional
         Of the caller's previous fit: which solver to try first (the result
         does not depend on it beyond round-off).
+    lazy_residual : bool
+        Compute ``residual_rms`` only when it is first read, from ``dq``,
+        ``ds`` and ``J`` kept by reference: for a caller that owns those
+        arrays and does not modify them afterwards.
 
     Returns
     -------
@@ -377,6 +407,7 @@ def solve_jacobian_lstsq_unchecked(
     else:
         sigma = np.zeros(0)
         J = J0.copy()
-    resid = _minus_map(ds_fit, dq_fit, J)
     offset = mean_s - J @ mean_q if mean_q is not None else None
-    return J, _diagnostics(sigma, n, K_used, resid, w, wsum, rcond, offset)
+    if lazy_residual:
+        return J, _diagnostics(sigma, n, K_used, None, w, wsum, rcond, offset, (ds_fit, dq_fit, J, w, wsum))
+    return J, _diagnostics(sigma, n, K_used, _minus_map(ds_fit, dq_fit, J), w, wsum, rcond, offset)

@@ -56,13 +56,11 @@ class PathGoal:
         self._targets = [*feature.view_features(initial, self._views[:-1], desired), s_desired]
         self._k = 0
         self.t = 0.0
+        #: whether the path has reached the goal (t = 1)
+        self.done = False
         self.view = self._views[0]
         self.target = self._targets[0]
         self.last_error = np.inf
-
-    @property
-    def done(self) -> bool:
-        return self.t >= 1.0
 
     def _farthest(self, points: np.ndarray) -> float:
         """The largest distance, px, of a point from the virtual view's (NaN when a point is missing)."""
@@ -72,7 +70,7 @@ class PathGoal:
 
     def advance(self, points: np.ndarray, s: np.ndarray) -> np.ndarray:
         """The goal for a view with ``points (N, 2)`` and features ``s (M,)``."""
-        if self.t >= 1.0:
+        if self.done:
             return self.target
         d = s - self.target
         error = math.sqrt(float(d.dot(d)))  # np.linalg.norm(d), without its per-call overhead
@@ -81,6 +79,7 @@ class PathGoal:
         if stalled or self._farthest(points) <= self.gate_px:
             k = self._k = self._k + 1
             self.t, self.view, self.target = self._ts[k], self._views[k], self._targets[k]
+            self.done = self.t >= 1.0
             self.last_error = np.inf
         return self.target
 

@@ -140,7 +140,10 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
         ``dq (K, n)`` and ``ds (K, M)`` are finite (checked on the way in) and
         ``prior (M, n)`` is the current or exploratory estimate.
         """
-        return solve_jacobian_lstsq_unchecked(dq, ds, None, prior, self._mu, fit_offset, previous=self.last_diagnostics)
+        # dq and ds are this fit's own arrays, and J is never modified in place: the residual can wait until read
+        return solve_jacobian_lstsq_unchecked(
+            dq, ds, None, prior, self._mu, fit_offset, 1e-10, self.last_diagnostics, True
+        )
 
     def _fit(self, q_c: np.ndarray, s_c: np.ndarray | None):
         """Fit at ``q_c``; with ``s_c`` None (no sample there) the fit is affine."""

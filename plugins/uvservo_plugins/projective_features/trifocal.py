@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from typing import Literal
 
 import numpy as np
@@ -66,7 +68,7 @@ class TrifocalFeature(FrameFeature):
 
     def values(self, P_current):
         T = self._tensor_map @ P_current.reshape(12)
-        return T / np.sqrt(T @ T)
+        return T / math.sqrt(float(T @ T))  # np.sqrt of the scalar, without the ufunc's call overhead
 
     def select_elements(self, full_views):
         c = self.config
