@@ -267,3 +267,159 @@ def test_marker_region_render_holds_every_marker_pixel():
         assert not outside.any()
         differing += int((a != b).sum())
     assert differing <= 6
+
+
+# ------------------------------------------------------------------ the control step
+
+
+import math  # noqa: E402
+
+import pytest  # noqa: E402
+
+from uvservo.config import RunConfig  # noqa: E402
+from uvservo.estimation.least_squares import solve_jacobian_lstsq_unchecked  # noqa: E402
+from uvservo.interfaces import ImagePoints  # noqa: E402
+from uvservo.math.control import clamp_joint_limits, saturate, within_joint_limits  # noqa: E402
+from uvservo.math.projection import intrinsic_matrix, project_points  # noqa: E402
+from uvservo.math.transforms import euler_xyz_deg, make_transform  # noqa: E402
+from uvservo.servo.schedule import PathGoal  # noqa: E402
+from uvservo.sim import Scene  # noqa: E402
+from uvservo_plugins.cameras.pinhole import PinholeCamera  # noqa: E402
+from uvservo_plugins.projective_features.trifocal import TrifocalFeature  # noqa: E402
+
+def _taught(points: int = 6, **feature):
+    """A trifocal feature started on views of a seeded target, and the views: ``(feature, initial, desired, auxiliary)``."""
+    rng = np.random.default_rng(points)
+    X = np.c_[rng.uniform(-0.2, 0.2, (points, 2)), rng.uniform(0.9, 1.1, points)]
+    K = intrinsic_matrix(800.0, 500.0, 500.0)
+    view = lambda rot, t: project_points(K, make_transform(euler_xyz_deg(rot), t), X)  # noqa: E731
+    initial, desired = view([0, 0, 0], [0, 0, 0]), view([5, -4, 60], [0.05, 0.02, 0.2])
+    auxiliary = [view([5 + a, -4 - a, 60 + a], [0.05, 0.02 + 0.01 * a, 0.2]) for a in (1, 2)]
+    f = TrifocalFeature(**feature)
+    f.start(initial, desired, auxiliary)
+    return f, initial, desired, auxiliary
+
+
+def test_the_planned_path_holds_the_goals_the_loop_computed_as_it_went():
+    f, initial, desired, _ = _taught()
+    s_desired = f.compute(initial, desired, desired)
+    goal = PathGoal(f, initial, desired, s_desired, RunConfig())
+    # as the schedule computed them, one view at a time while t advanced
+    t, targets = 0.0, []
+    while t < 1.0:
+        targets.append(f.compute(initial, goal.path(t), desired))
+        t = min(1.0, t + goal.dt)
+    assert len(goal._targets) == len(targets) + 1 and goal._ts[-1] == 1.0
+    for planned, computed in zip(goal._targets, targets):
+        np.testing.assert_array_equal(planned, computed)
+    np.testing.assert_array_equal(goal._targets[-1], s_desired)
+
+
+def test_virtual_views_leave_the_tracked_camera_and_the_ransac_stream_alone():
+    f, initial, desired, _ = _taught(points=9)
+    assert f._ransac  # 9 points: the current camera is resected by RANSAC
+    seen = desired.copy()
+    seen[2] += 40.0  # a wrong correspondence: RANSAC draws samples
+    f.compute(initial, seen, desired)
+    P_last, inliers, state = f._P_last.copy(), f.last_inliers.copy(), f._rng.bit_generator.state
+    path = PathGoal(f, initial, desired, f.compute(initial, desired, desired), RunConfig())
+    f._P_last, f.last_inliers, f._rng.bit_generator.state = P_last, inliers, state  # compute() above moved them
+    f.view_features(initial, path._views[:-1], desired)
+    np.testing.assert_array_equal(f._P_last, P_last)
+    np.testing.assert_array_equal(f.last_inliers, inliers)
+    assert f._rng.bit_generator.state == state
+
+
+def test_a_virtual_view_must_be_finite():
+    f, initial, desired, _ = _taught()
+    bad = desired.copy()
+    bad[0] = np.nan
+    with pytest.raises(ValueError, match="virtual view must be finite"):
+        f.view_features(initial, [bad], desired)
+
+
+_floats = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    d=st.lists(st.tuples(_floats, _floats), min_size=1, max_size=9),
+    missing=st.booleans(),
+)
+def test_the_path_gate_distance_is_numpys(d, missing):
+    points = np.array(d, dtype=float)
+    view = np.zeros_like(points)
+    if missing:
+        points[0] = np.nan
+    goal = PathGoal.__new__(PathGoal)
+    goal.view = view
+    expected = float(np.max(np.linalg.norm(points - view, axis=1)))
+    got = goal._farthest(points)
+    assert (math.isnan(got) and math.isnan(expected)) or got == expected
+
+
+@settings(max_examples=200, deadline=None)
+@given(v=st.lists(st.floats(-10, 10, allow_nan=False), min_size=1, max_size=7), speed=st.floats(0.01, 5))
+def test_saturation_is_the_plain_one(v, speed):
+    qdot = np.array(v)
+    peak = float(np.abs(qdot).max())
+    expected = qdot * (speed / peak) if peak > speed else qdot
+    np.testing.assert_array_equal(saturate(qdot, speed), expected)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    q=st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),
+    qdot=st.lists(st.floats(-2.0, 2.0), min_size=6, max_size=6),
+    dt=st.sampled_from([0.0, 0.05, 0.1, 1.0]),
+    margin=st.sampled_from([0.0, 0.005, 0.1]),
+)
+def test_the_joint_limit_test_on_floats_is_the_array_test(q, qdot, dt, margin):
+    q, qdot = np.array(q), np.array(qdot)
+    limits = np.array([[-2.5, 2.5]] * 6)
+    lo, hi = limits[:, 0] + margin - q, limits[:, 1] - margin - q
+    step = qdot * dt
+    expected = bool(np.all((step <= np.maximum(hi, 0.0)) & (step >= np.minimum(lo, 0.0))))
+    assert within_joint_limits(q, qdot, limits, dt, margin) == expected
+    if expected:  # clamping then leaves the command as it is
+        assert clamp_joint_limits(q, qdot, limits, dt, margin, np.eye(6)) is qdot
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered in dot")  # the overflowing x . x sends it to the elementwise test
+@settings(max_examples=200, deadline=None)
+@given(
+    xy=st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e200, 1e200)), min_size=0, max_size=8)
+)
+def test_missing_flags_are_the_elementwise_ones(xy):
+    xy = np.array(xy, dtype=float).reshape(-1, 2)
+    found = ImagePoints(xy=xy, ids=np.arange(len(xy)))
+    np.testing.assert_array_equal(found.missing, ~np.all(np.isfinite(xy), axis=1))
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), depth=st.floats(-1.0, 3.0), spread=st.floats(0.01, 2.0))
+def test_projection_and_the_image_border_are_the_plain_ones(seed, depth, spread):
+    rng = np.random.default_rng(seed)
+    X = np.c_[rng.normal(0, spread, (7, 2)), depth + rng.normal(0, 0.5, 7)]
+    K = intrinsic_matrix(800.0, 500.0, 500.0)
+    T = np.eye(4)
+    z = X[:, 2]
+    expected = (X @ K.T)[:, :2] / np.where(z < 1e-3, np.nan, z)[:, None]
+    np.testing.assert_array_equal(project_points(K, T, X, 1e-3), expected)
+    camera = PinholeCamera()
+    size = camera._size
+    outside = ((expected < 0.0) | (expected > size)).any(axis=1)
+    plain = expected.copy()
+    plain[outside] = np.nan
+    np.testing.assert_array_equal(camera.render(T, Scene(X)).points, plain)
+
+
+def test_the_lazy_residual_is_the_eager_one():
+    rng = np.random.default_rng(3)
+    dq, ds, J0 = rng.normal(size=(9, 6)), rng.normal(size=(9, 23)), rng.normal(size=(23, 6))
+    for fit_offset in (False, True):
+        J, eager = solve_jacobian_lstsq_unchecked(dq.copy(), ds.copy(), None, J0, 1e-8, fit_offset)
+        J_lazy, lazy = solve_jacobian_lstsq_unchecked(dq.copy(), ds.copy(), None, J0, 1e-8, fit_offset, 1e-10, None, True)
+        np.testing.assert_array_equal(J, J_lazy)
+        assert lazy.residual_rms == eager.residual_rms and lazy.condition == eager.condition
+        np.testing.assert_array_equal(lazy.singular_values, eager.singular_values)
