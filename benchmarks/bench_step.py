@@ -90,20 +90,28 @@ def main(argv=None) -> None:
         estimator.needs_exploration(x)
         return estimator.jacobian(x)
 
+    def advance_midway(points, s_now):
+        """One step of the path goal from its middle goal (put back there first, so it never reaches the end)."""
+        k = len(goal._ts) // 2
+        goal._k, goal.t, goal.view, goal.target, goal.done = k, goal._ts[k], goal._views[k], goal._targets[k], False
+        return goal.advance(points, s_now)
+
     parts = {
         "robot.q": lambda: robot.q,
         "camera.capture": lambda: camera.capture(),
         "sensing.points (all three)": lambda: servo.sensing.points(),
         "feature.compute": lambda: feature.compute(p_i, pts, p_d),
-        # the path goal computes the features of its next virtual view whenever it advances (about every
-        # other step of this run)
-        "path goal: a view's features": lambda: feature.compute(p_i, goal.path(0.5), p_d),
+        # the path is planned whole when its schedule is made (once a run, before the loop); a step only
+        # looks its goal up
+        "path goal: advance (a step)": lambda: advance_midway(pts, s),
         "stop.check": lambda: stop.check(1, 1.0, pts, p_d, False),
         "estimator update+jacobian": update_and_jacobian,
         "control.velocity": lambda: control.velocity(s, s_d, J, J0),
         "control.constrain": lambda: control.constrain(q, qdot, limits, 0.1),
         "robot.apply_velocity": lambda: robot.apply_velocity(zero, 0.1),
     }
+    plan_us = median_time_us(lambda: goal_schedule(feature, p_i, p_d, s_d, pipe.run_config), max(1, args.repeats // 100))
+    print(f"the path planned whole (once a run, before the loop): {plan_us / 1e3:.2f} ms for {len(goal._ts)} goals")
     print(f"{'part':<28}{'median us':>10}")
     for name, fn in parts.items():
         print(f"{name:<28}{median_time_us(fn, args.repeats):>10.1f}")
