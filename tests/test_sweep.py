@@ -369,3 +369,38 @@ def test_any_sweep_document_is_read_or_refused_with_a_config_error():
             assert len(sweep.trials()) == len(sweep.goals) * len(sweep.conditions) * len(sweep.methods)
 
     check()
+
+
+@pytest.mark.parametrize("n, size, workers", [(0, 8, 2), (1, 8, 2), (10, 1, 2), (1000, 8, 2), (333, 5, 3), (50, 1, 1)])
+def test_chunks_hold_every_trial_once_in_order_and_shrink_toward_the_end(n, size, workers):
+    from uvservo.sweep import _chunks
+
+    chunks = _chunks(list(range(n)), size, workers)
+    assert [i for c in chunks for i in c] == list(range(n))
+    sizes = [len(c) for c in chunks]
+    assert all(1 <= s <= size for s in sizes) and sizes == sorted(sizes, reverse=True)
+    if n >= 8 * workers:
+        assert sizes[-8 * workers :] == [1] * (8 * workers)  # the workers finish within a trial of each other
+
+
+def test_the_record_summary_reads_the_steps_at_once_as_it_did_one_by_one():
+    from uvservo.record import ServoRecord
+    from uvservo.sim.evaluation import max_retreat
+
+    rng = np.random.default_rng(3)
+    for hidden in (False, True):
+        points = [rng.normal(500.0, 100.0, (6, 2)) for _ in range(40)]
+        if hidden:
+            points[17][4] = np.nan
+        times = [float(t) for t in rng.uniform(1e-4, 1e-3, 40)] + [float("nan")]
+        record = ServoRecord(points=points, step_time_s=times)
+        assert record.points_left_image == bool(any(np.any(~np.isfinite(p)) for p in points)) == hidden
+        assert record.mean_step_time_s == float(np.mean([t for t in times if np.isfinite(t)]))
+    assert not ServoRecord().points_left_image and np.isnan(ServoRecord().mean_step_time_s)
+    ragged = ServoRecord(points=[np.zeros((6, 2)), np.full((5, 2), np.nan)])
+    assert ragged.points_left_image
+    poses = [np.eye(4) + 0.05 * rng.normal(size=(4, 4)) for _ in range(30)]
+    goal, target = np.eye(4), rng.normal(0.0, 0.2, (6, 3)) + [0.0, 0.0, 1.0]
+    c = target.mean(axis=0)
+    d = np.linalg.norm(np.array([T[:3, 3] for T in poses]) - c, axis=1)
+    assert max_retreat(poses, goal, target) == float(max(0.0, d.max() - max(d[0], float(np.linalg.norm(goal[:3, 3] - c)))))

@@ -112,12 +112,19 @@ class ServoRecord:
 
     @property
     def points_left_image(self) -> bool:
-        return bool(any(np.any(~np.isfinite(p)) for p in self.points))
+        if not self.points:
+            return False
+        try:
+            every = np.asarray(self.points, dtype=float)  # one test over all steps
+        except ValueError:  # steps of different shapes
+            return bool(any(np.any(~np.isfinite(p)) for p in self.points))
+        return not bool(np.isfinite(every).all())
 
     @property
     def mean_step_time_s(self) -> float:
-        steps = [t for t in self.step_time_s if np.isfinite(t)]  # the last step sent no command: NaN
-        return float(np.mean(steps)) if steps else float("nan")
+        times = np.asarray(self.step_time_s, dtype=float)
+        steps = times[np.isfinite(times)]  # the last step sent no command: NaN
+        return float(np.mean(steps)) if steps.size else float("nan")
 
     def summary(self) -> dict[str, Any]:
         """The JSON-able summary of the run."""

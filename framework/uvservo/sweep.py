@@ -1095,8 +1095,44 @@ def _write_methods(sweep: Sweep, out: Path, methods: Iterable[str]) -> None:
         write_atomic(d / f"{m.name}.toml", lambda f, t=text: f.write(t.encode()))
 
 
-def _chunks(items: list, size: int) -> list[list]:
-    return [items[i : i + size] for i in range(0, len(items), size)]
+def _chunks(items: list, size: int, workers: int = 1) -> list[list]:
+    """``items`` in chunks of ``size``, smaller toward the end: no chunk holds more than an eighth of what is left
+    per worker, so that the workers finish together (the last chunks hold one trial each)."""
+    out, i = [], 0
+    while i < len(items):
+        n = max(1, min(size, (len(items) - i) // (8 * workers)))
+        out.append(items[i : i + n])
+        i += n
+    return out
+
+
+def _store_result(
+    trial: Trial, summary: dict[str, Any], arrays: dict[str, np.ndarray] | None, config_hash: str, trial_dir: Path,
+    criteria: CriteriaSpec,
+) -> dict[str, Any]:
+    """Write one trial's ``summary.json`` (and ``record.npz``) into ``trial_dir/<ID>``, each atomically; its row.
+
+    The row is built from the file's text, so a resumed sweep gives the very same row.
+    """
+    from uvservo.record import _json_default, write_atomic
+
+    summary["sweep"] = {
+        "trial": trial.id,
+        "index": trial.index,
+        "method": trial.method,
+        "scenario": trial.scenario,
+        "condition": trial.condition,
+        "seed": trial.seed,
+        "overrides": trial.overrides(),
+        "config_hash": config_hash,
+    }
+    d = trial_dir / trial.id
+    d.mkdir(parents=True, exist_ok=True)
+    if arrays is not None:
+        write_atomic(d / "record.npz", lambda f: np.savez_compressed(f, **arrays))
+    text = json.dumps(summary, indent=1, default=_json_default) + "\n"
+    write_atomic(d / "summary.json", lambda f: f.write(text.encode()))
+    return trial_row(trial, json.loads(text), criteria)
 
 
 def run_sweep(
@@ -1179,24 +1215,7 @@ def run_sweep(
     def on_done(results: list[tuple[str, dict, Any]]) -> None:
         for trial_id, summary, arrays in results:
             t = by_id[trial_id]
-            summary["sweep"] = {
-                "trial": t.id,
-                "index": t.index,
-                "method": t.method,
-                "scenario": t.scenario,
-                "condition": t.condition,
-                "seed": t.seed,
-                "overrides": t.overrides(),
-                "config_hash": hashes[t.id],
-            }
-            d = trial_dir / t.id
-            d.mkdir(parents=True, exist_ok=True)
-            if arrays is not None:
-                write_atomic(d / "record.npz", lambda f, a=arrays: np.savez_compressed(f, **a))
-            text = json.dumps(summary, indent=1, default=_json_default) + "\n"
-            write_atomic(d / "summary.json", lambda f, b=text.encode(): f.write(b))
-            # the row is built from the file's text, so a resumed sweep gives the very same row
-            rows[t.id] = row = trial_row(t, json.loads(text), criteria)
+            rows[t.id] = row = _store_result(t, summary, arrays, hashes[t.id], trial_dir, criteria)
             progress.advance()
             if on_result is not None:
                 on_result(row)
@@ -1204,7 +1223,7 @@ def run_sweep(
     items = [(t.id, sweep.methods[t.method].data, t.overrides()) for t in pending]
     parallel = scheduler is not None or dask_local or workers > 1
     size = max(1, min(8, len(items) // (4 * workers))) if parallel else 1
-    chunks = _chunks(items, size)
+    chunks = _chunks(items, size, workers) if parallel else _chunks(items, 1)
     interrupted = False
     t0 = time.perf_counter()
     try:

@@ -41,7 +41,7 @@ class GroundTruth:
 def max_retreat(T_world_cam: list[np.ndarray], T_world_cam_desired: np.ndarray, target_world: np.ndarray) -> float:
     """How far the camera centre got from the target centroid beyond the larger of its start and goal distances (0 if never)."""
     c = target_world.mean(axis=0)
-    d = np.linalg.norm(np.array([T[:3, 3] for T in T_world_cam]) - c, axis=1)
+    d = np.linalg.norm(np.asarray(T_world_cam)[:, :3, 3] - c, axis=1)
     bound = max(d[0], float(np.linalg.norm(T_world_cam_desired[:3, 3] - c)))
     return float(max(0.0, d.max() - bound))
 
@@ -90,11 +90,12 @@ class RunRecord(ServoRecord):
         """The loop's summary and the simulation's evaluation (``final_*_error``, ``max_retreat_m``)."""
         out = super().summary()
         config = out.pop("config")
+        position_m, rotation_deg = self._final_pose_errors()
         out.update(
             _finite_or_none(
                 {
-                    "final_position_error_m": self.final_position_error_m,
-                    "final_rotation_error_deg": self.final_rotation_error_deg,
+                    "final_position_error_m": position_m,
+                    "final_rotation_error_deg": rotation_deg,
                     "max_retreat_m": self.max_retreat_m,
                 }
             )
