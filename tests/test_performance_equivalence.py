@@ -251,7 +251,8 @@ def test_marker_region_render_holds_every_marker_pixel():
     from uvservo.math.transforms import euler_xyz_deg, make_transform
     from uvservo.sim import Scene
 
-    full = uvservo.make("cameras", "pybullet-camera", image_width_px=400, image_height_px=400, focal_length_px=320)
+    full = uvservo.make("cameras", "pybullet-camera", image_width_px=400, image_height_px=400, focal_length_px=320,
+                        region="full")
     box = uvservo.make("cameras", "pybullet-camera", image_width_px=400, image_height_px=400, focal_length_px=320,
                        region="markers")
     scene = Scene(DEFAULT_TARGET_POINTS_M)

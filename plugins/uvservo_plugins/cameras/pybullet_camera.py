@@ -4,7 +4,9 @@ The target points become small spheres of flat grey (the level encodes the
 id, as with the ``rendered`` camera), placed in the process's shared
 PyBullet world; the image is rendered from the given camera pose with the
 pinhole intrinsics turned into an OpenGL projection, without lighting
-effects, so ``blobs`` can find and identify the markers.
+effects, so ``blobs`` can find and identify the markers. By default only
+the box around the markers' projections is drawn (``region``), the rest of
+the image being background; the whole image when that box cannot be trusted.
 """
 
 from __future__ import annotations
@@ -59,12 +61,17 @@ class PybulletCameraConfig(PinholeModelConfig):
         "(at the paper's distances; render time grows with the square)",
     )
     region: Literal["full", "markers"] = Field(
-        "full",
-        description="'full': TinyRenderer draws every pixel of the image (its time grows with the pixel count: "
-        "about 20 ms at 1000 x 1000); 'markers': only the box around the markers' projections, the rest is "
-        "background (about 5 times faster when the target fills a tenth of the image). The markers must be all "
-        "the world shows. The box's pixels are those of the full image but for TinyRenderer's rounding, which "
-        "differs with the projection: about one frame in fifty has a rim pixel of a marker drawn otherwise",
+        "markers",
+        description="'markers' (the default): TinyRenderer draws only the box around the projections of the markers "
+        "(each marker's cube, widened by 2 px), the rest of the image is background: about 4 ms for the paper's "
+        "target at 1000 x 1000, against 25 ms for the whole image. The whole image is drawn instead when the box "
+        "cannot be trusted or saves little: no marker, a marker corner behind the camera or nearer than "
+        "min_depth_m, a pose or point that does not project, a box outside the image, or one over half of it. A "
+        "simulator rendering choice: the markers' box is all it draws, so anything else in the world outside it "
+        "does not show (the robot has no visual geometry). Its pixels are the whole image's but for "
+        "TinyRenderer's rounding, which differs with the projection: about one frame in fifty has a rim pixel of "
+        "a marker drawn otherwise (centroids within 0.04 px). 'full': TinyRenderer draws every pixel of the image "
+        "(its time grows with the pixel count)",
     )
 
 
@@ -99,14 +106,13 @@ class PybulletCamera(PinholeModelCamera):
         else:
             image = np.zeros((c.image_height_px * k, c.image_width_px * k), dtype=np.uint8)
             x0, y0, x1, y1 = box
-            if x1 > x0 and y1 > y0:
-                K = self._K_rendered.copy()
-                K[0, 2] -= k * x0
-                K[1, 2] -= k * y0
-                w, h = k * (x1 - x0), k * (y1 - y0)
-                image[k * y0 : k * y1, k * x0 : k * x1] = self._draw(
-                    T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m)
-                )
+            K = self._K_rendered.copy()
+            K[0, 2] -= k * x0
+            K[1, 2] -= k * y0
+            w, h = k * (x1 - x0), k * (y1 - y0)
+            image[k * y0 : k * y1, k * x0 : k * x1] = self._draw(
+                T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m)
+            )
         if k > 1:  # the mean of each k x k block: anti-aliased edges
             blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
             image = np.rint(blocks).astype(np.uint8)
@@ -135,36 +141,47 @@ class PybulletCamera(PinholeModelCamera):
         return image
 
     def _marker_box(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> tuple[int, int, int, int] | None:
-        """``(x0, y0, x1, y1)``, pixels of the image, of a box that holds every marker's image; None: render it all.
+        """``(x0, y0, x1, y1)``, pixels of the image, ``x1 > x0`` and ``y1 > y0``, of a box that holds every
+        marker's image; None when the box cannot be trusted or saves little: render the whole image.
 
         Each sphere lies in its cube, and the cube's image in the box of its
-        corners' projections (every corner in front of the camera), widened
-        by 2 px for the renderer's pixel convention.
+        corners' projections when every corner is in front of the near plane,
+        widened by 2 px for the renderer's pixel convention. None: no marker,
+        a pose or point not finite, a corner behind the camera or nearer than
+        ``min_depth_m`` (the cube's image is then not the box of its corners'
+        projections), a projection not finite, a box that misses the image
+        (empty once clipped) or covers more than half of it.
         """
         c = self.config
+        points = np.asarray(points_world, dtype=float).reshape(-1, 3)
+        T = np.asarray(T_world_cam, dtype=float)
+        if len(points) == 0 or not (np.isfinite(points).all() and np.isfinite(T).all()):
+            return None
         r = c.marker_radius_m
-        R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
-        centres = (np.asarray(points_world, dtype=float) - t) @ R  # camera frame: x right, y down, z ahead
+        R, t = T[:3, :3], T[:3, 3]
+        centres = (points - t) @ R  # camera frame: x right, y down, z ahead
         corners = (centres[:, None, :] + r * _CUBE[None, :, :]).reshape(-1, 3)
         z = corners[:, 2]
-        ahead = centres[:, 2] > r  # markers wholly in front; those wholly behind never show
-        behind = centres[:, 2] < -r
-        if not np.all(ahead | behind) or np.any(z[np.repeat(ahead, 8)] <= c.min_depth_m):
-            return None  # a marker across the camera plane or the near plane: the full image
-        if not ahead.any():
-            return (0, 0, 0, 0)
-        front = corners[np.repeat(ahead, 8)]
+        if not np.all(z > c.min_depth_m):
+            return None  # a marker's cube across or behind the camera plane or the near plane
         K = self.K
-        u = K[0, 0] * front[:, 0] / front[:, 2] + K[0, 2]
-        v = K[1, 1] * front[:, 1] / front[:, 2] + K[1, 2]
+        u = K[0, 0] * corners[:, 0] / z + K[0, 2]
+        v = K[1, 1] * corners[:, 1] / z + K[1, 2]
+        if not (np.isfinite(u).all() and np.isfinite(v).all()):
+            return None
         width, height = c.image_width_px, c.image_height_px
-        x0 = max(0, int(np.floor(u.min())) - 2)
-        y0 = max(0, int(np.floor(v.min())) - 2)
-        x1 = min(width, int(np.ceil(u.max())) + 3)
-        y1 = min(height, int(np.ceil(v.max())) + 3)
+        # clipped to the image in floating point first: the corners of a marker near the camera plane
+        # project arbitrarily far out
+        x0 = int(np.floor(min(max(u.min(), -3.0), width + 3.0))) - 2
+        y0 = int(np.floor(min(max(v.min(), -3.0), height + 3.0))) - 2
+        x1 = int(np.ceil(min(max(u.max(), -3.0), width + 3.0))) + 3
+        y1 = int(np.ceil(min(max(v.max(), -3.0), height + 3.0))) + 3
+        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
+        if x1 <= x0 or y1 <= y0:
+            return None  # the box misses the image: nothing to trust it with
         if (x1 - x0) * (y1 - y0) > 0.5 * width * height:
             return None  # most of the image: no gain
-        return (x0, y0, max(x0, x1), max(y0, y1))
+        return (x0, y0, x1, y1)
 
 
 #: corners of the cube [-1, 1]^3
