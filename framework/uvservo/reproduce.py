@@ -101,8 +101,8 @@ NU_ESTIMATORS: tuple[str, ...] = ("least-squares", "robust", "broyden", "rls", "
 #: overrides that put every experiment on a robot; "pybullet" renders the target in PyBullet and
 #: finds the markers with `blobs`, with the camera and run settings of examples/configs/reference.toml
 #: (1000 x 1000 px, f = 800 px; the tolerance and exploration step set for rendered centroids, which the
-#: noise measured at teaching does not fully describe). At 500 x 500 px (four times faster to render) the
-#: rendering error is a larger share of the image motion, and E and D at beta 0.1 and 0.9 lose markers.
+#: noise measured at teaching does not fully describe). At 500 x 500 px (f = 400 px) the rendering error is
+#: a larger share of the image motion: E loses markers and D at beta 0.1 runs into a joint limit.
 ROBOTS: dict[str, tuple[str, ...]] = {
     "kinematic": (),
     "pybullet": (
