@@ -5,8 +5,8 @@ and ``uvservo run examples/configs/reference.toml --out runs/reference``
 (PyBullet F, rendered images) at most 20 s from start to end. In one run:
 
 1. ``examples/configs/reference.toml`` run in this process with the camera
-   rendering the whole image (``camera.region = "full"``, the default) and
-   only the box around the markers (``"markers"``): the median step of the
+   rendering only the box around the markers (``camera.region = "markers"``,
+   the default) and the whole image (``"full"``): the median step of the
    steps without exploratory motions, the run's status and iterations;
 2. at a pose in the middle of that run, the median time of one render
    (whole image and box) and of one blob extraction;
@@ -64,7 +64,8 @@ def main(argv=None) -> None:
     for region in ("full", "markers"):
         pipeline, record, wall, step_ms = _run(region)
         runs[region] = (pipeline, record)
-        print(f"  camera.region={region:<8} {record.status} in {record.iterations} iterations, run {wall:.1f} s, "
+        label = f"{region} (default)" if region == "markers" else region
+        print(f"  camera.region={label:<18} {record.status} in {record.iterations} iterations, run {wall:.1f} s, "
               f"step without exploration: median {step_ms:.1f} ms "
               f"(goal <= {GOAL_STEP_MS:g} ms: {'met' if step_ms <= GOAL_STEP_MS else 'not met'})")
 
