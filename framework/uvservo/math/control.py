@@ -124,11 +124,11 @@ def clamp_joint_limits(
     """
     from uvservo.errors import JointLimitError, SingularJacobianError
 
+    if within_joint_limits(q, qdot, limits, dt, margin):
+        return qdot
     lo = limits[:, 0] + margin - q
     hi = limits[:, 1] - margin - q
     step = qdot * dt
-    if np.all((step <= np.maximum(hi, 0.0)) & (step >= np.minimum(lo, 0.0))):
-        return qdot
     wanted = J @ qdot
     free = np.ones(q.size, dtype=bool)
     for _ in range(q.size):

@@ -43,7 +43,6 @@ class PathGoal:
     def __init__(self, feature: ProjectiveFeature, initial, desired, s_desired, rc: RunConfig):
         from uvservo.math.planning import SimilarityPath
 
-        self.feature, self.initial, self.desired, self.s_desired = feature, initial, desired, s_desired
         self.path = SimilarityPath(initial, desired)
         self.dt = 1.0 / self.path.steps_for(rc.path_step_px)
         self.gate_px = rc.path_gate_px

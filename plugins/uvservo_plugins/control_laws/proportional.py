@@ -11,7 +11,7 @@ from uvservo.config import ComponentConfig
 from uvservo.errors import SingularJacobianError
 from uvservo.interfaces import ControlLaw
 from uvservo.math.control import (
-    adaptive_gain, clamp_joint_limits, pseudo_inverse_solve, respect_joint_limits, saturate, within_joint_limits,
+    adaptive_gain, clamp_joint_limits, pseudo_inverse_solve, respect_joint_limits, saturate,
 )
 
 __all__ = ["ProportionalControlLaw", "ProportionalControlLawConfig"]
@@ -105,8 +105,6 @@ class ProportionalControlLaw(ControlLaw):
         q, qdot, joint_limits = np.asarray(q, float), np.asarray(qdot, float), np.asarray(joint_limits, float)
         J_beta = self._J_beta
         if c.joint_limit_mode == "clamp" and J_beta is not None and J_beta.shape[1] == qdot.size:
-            if within_joint_limits(q, qdot, joint_limits, dt, margin):
-                return qdot
             damping = c.damping if c.pseudo_inverse == "damped" else 0.0
             return clamp_joint_limits(
                 q, qdot, joint_limits, dt, margin, J_beta, damping, c.max_condition, max_speed=c.max_joint_speed_rad_s
