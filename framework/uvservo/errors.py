@@ -17,6 +17,7 @@ __all__ = [
     "SingularJacobianError",
     "UnreachableError",
     "JointLimitError",
+    "OutputError",
 ]
 
 
@@ -74,3 +75,19 @@ class JointLimitError(ServoFault):
     """A command would take the robot beyond its joint limits."""
 
     status = "joint_limit"
+
+
+class OutputError(UvservoError, OSError):
+    """Results could not be written (a full disk, a file-size limit, a link in the way).
+
+    ``reason`` says why; ``paths`` lists what could not be written. What
+    could be written is kept.
+    """
+
+    def __init__(self, reason: str, paths: list[str] | tuple[str, ...] = ()):
+        super().__init__(reason)
+        self.reason = reason
+        self.paths = list(paths)
+
+    def __str__(self) -> str:
+        return self.reason

@@ -89,12 +89,16 @@ class Observation:
         Identifiers of ``points``.
     image : (H, W) or (H, W, 3) uint8 array or None
         A rendered image (image cameras).
+    timestamp_s : float or None
+        When the frame was captured, in seconds on the camera's own clock
+        (monotonic; None where the camera gives no time).
     """
 
     image_size: tuple[int, int]
     points: np.ndarray | None = None
     ids: np.ndarray | None = None
     image: np.ndarray | None = None
+    timestamp_s: float | None = None
 
 
 @dataclass(frozen=True)
