@@ -8,6 +8,7 @@ it knows (poses, the target) beside it in :class:`uvservo.sim.RunRecord`.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["STATUSES", "ServoRecord", "write_atomic"]
+__all__ = ["STATUSES", "ServoRecord", "json_dumps", "write_atomic"]
 
 #: every status a run can end with
 STATUSES = (
@@ -200,7 +201,7 @@ class ServoRecord:
         """Write ``summary.json`` and ``record.npz`` into ``directory``, each atomically."""
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        summary = json.dumps(self.summary(), indent=2, default=_json_default) + "\n"
+        summary = json_dumps(self.summary()) + "\n"
         write_atomic(d / "record.npz", lambda f: np.savez_compressed(f, **self.arrays()))
         write_atomic(d / "summary.json", lambda f: f.write(summary.encode()))
         return d
@@ -223,7 +224,47 @@ def _finite_or_none(out: dict[str, Any]) -> dict[str, Any]:
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
+def json_dumps(value: Any, indent: int | None = 2) -> str:
+    """``value`` as JSON text, with the numpy types a record holds.
+
+    Arrays become (nested) lists, numpy scalars Python numbers and bools,
+    tuples lists; a float that is NaN or infinite becomes ``null`` wherever
+    it sits (as the summary's top-level values always did), so the text is
+    strict JSON that every reader accepts.
+
+    Parameters
+    ----------
+    value : JSON-able data with numpy arrays and scalars
+    indent : int or None
+        Spaces per level, as :func:`json.dumps`; None for one line.
+
+    Raises
+    ------
+    TypeError
+        A value that is none of these (the message names its type).
+    """
+    return json.dumps(_plain(value), indent=indent, allow_nan=False)
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with numpy types, tuples and non-finite floats replaced by plain JSON values."""
+    if isinstance(value, float):  # np.float64 included
+        return float(value) if math.isfinite(value) else None
+    if value is None or isinstance(value, (str, bool, int)):
+        return value.item() if isinstance(value, np.generic) else value
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic) and isinstance(value, (np.floating, np.integer, np.bool_)):
+        return _plain(value.item())
+    raise TypeError(f"not JSON serializable: {type(value).__name__} (expected numbers, strings, lists, dicts or numpy arrays)")
+
+
 def _json_default(obj):
+    """``default`` of :func:`json.dumps` for numpy types (kept for callers that have not moved to :func:`json_dumps`)."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, (np.floating, np.integer, np.bool_)):

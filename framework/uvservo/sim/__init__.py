@@ -6,7 +6,7 @@ in view) live here. The simulation wraps the servo loop
 (:mod:`uvservo.servo`) and never the other way round.
 """
 
-from .evaluation import GroundTruth, RunRecord, max_retreat
+from .evaluation import GroundTruth, RunRecord, max_retreat, path_length_m
 from .interfaces import CameraMount, Scene, SimulatedCamera, SimulatedRobot
 from .run import simulate
 from .world import Goal, World
@@ -21,5 +21,6 @@ __all__ = [
     "GroundTruth",
     "RunRecord",
     "max_retreat",
+    "path_length_m",
     "simulate",
 ]

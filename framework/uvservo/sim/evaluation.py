@@ -1,4 +1,4 @@
-"""Evaluation of a simulated run against ground truth: pose errors, retreat, points in view."""
+"""Evaluation of a simulated run against ground truth: pose errors, retreat, the camera's path length."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from uvservo.math.transforms import pose_error
 from uvservo.record import ServoRecord, _finite_or_none
 
-__all__ = ["GroundTruth", "RunRecord", "max_retreat"]
+__all__ = ["GroundTruth", "RunRecord", "max_retreat", "path_length_m"]
 
 
 @dataclass
@@ -44,6 +44,14 @@ def max_retreat(T_world_cam: list[np.ndarray], T_world_cam_desired: np.ndarray, 
     d = np.linalg.norm(np.asarray(T_world_cam)[:, :3, 3] - c, axis=1)
     bound = max(d[0], float(np.linalg.norm(T_world_cam_desired[:3, 3] - c)))
     return float(max(0.0, d.max() - bound))
+
+
+def path_length_m(T_world_cam) -> float:
+    """Length of the camera centre's path, metres, from poses ``(K, 4, 4)`` (0 for fewer than two)."""
+    T = np.asarray(T_world_cam, dtype=float).reshape(-1, 4, 4)
+    if len(T) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)))
 
 
 @dataclass(repr=False)
@@ -86,8 +94,13 @@ class RunRecord(ServoRecord):
             return float("nan")
         return max_retreat(t.T_world_cam, t.T_world_cam_desired, t.target_world)
 
+    @property
+    def path_length_m(self) -> float:
+        """Length of the true camera centre's path over the observed steps, metres."""
+        return path_length_m(self.truth.T_world_cam)
+
     def summary(self) -> dict[str, Any]:
-        """The loop's summary and the simulation's evaluation (``final_*_error``, ``max_retreat_m``)."""
+        """The loop's summary and the simulation's evaluation (``final_*_error``, ``max_retreat_m``, ``path_length_m``)."""
         out = super().summary()
         config = out.pop("config")
         position_m, rotation_deg = self._final_pose_errors()
@@ -97,6 +110,7 @@ class RunRecord(ServoRecord):
                     "final_position_error_m": position_m,
                     "final_rotation_error_deg": rotation_deg,
                     "max_retreat_m": self.max_retreat_m,
+                    "path_length_m": self.path_length_m,
                 }
             )
         )
