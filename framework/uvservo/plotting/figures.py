@@ -1,46 +1,33 @@
-"""Figures of servo runs, laid out like the paper's Figs. 2-8 (needs matplotlib).
+"""The figures of servo runs, laid out like the paper's Figs. 2-8, drawn without pyplot on the Agg canvas.
 
-Every function takes a :class:`RunData` (the arrays of ``record.npz`` and the
-``summary.json`` of a run written by ``uvservo run --out`` or ``uvservo
-reproduce``) and returns a :class:`matplotlib.figure.Figure` drawn without
-pyplot, on the Agg canvas; :func:`save_figure` writes it as PNG and SVG.
-
-- :func:`run_figure`: the four panels of Figs. 3-8: the camera path in 3-D
-  with the initial and desired camera frustums, the image trajectories of
-  the points, the feature MSE per iteration (log scale) and the joint angles;
-- :func:`joint_velocity_figure`, :func:`nu_figure`: the commanded joint
-  velocities, and nu (eq. 9) per iteration of one or more runs;
-- :func:`tensor_elements_figure`: Fig. 2, the feature elements along a path,
-  each normalized by its largest absolute value;
-- :func:`image_comparison_figure`: Fig. 6, the image trajectories of runs side by side;
-- :func:`plot_run`: all of a run's figures into a directory (``uvservo plot``).
+Every figure function takes :class:`~uvservo.plotting.data.RunData` and
+returns a :class:`matplotlib.figure.Figure`; :mod:`uvservo.plotting` lists them.
+Margins are fixed (no layout engine, which would draw every figure twice) and
+wide enough for every axis label; ``tests/test_plotting.py`` checks that no
+label leaves its figure.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from uvservo.errors import ConfigError
+from uvservo.plotting.data import RunData, camera_frustum, feature_mse
 
 __all__ = [
-    "RunData",
-    "camera_frustum",
-    "feature_mse",
-    "path_length_m",
+    "new_figure",
+    "equal_axes_3d",
+    "camera_path_panel",
+    "image_panel",
+    "feature_error_panel",
+    "joint_panel",
     "run_figure",
     "joint_velocity_figure",
     "nu_figure",
     "tensor_elements_figure",
     "image_comparison_figure",
-    "save_figure",
-    "plot_run",
-    "new_figure",
-    "equal_axes_3d",
 ]
 
 _INITIAL, _DESIRED, _MIDDLE = "tab:blue", "tab:red", "black"
@@ -50,104 +37,6 @@ _FEATURE_UNITS = {
     "homography": " (unitless)",
     "image-points": " (px^2)",
 }
-
-
-@dataclass
-class RunData:
-    """One run as written to disk: ``arrays`` of ``record.npz``, ``summary`` of ``summary.json``.
-
-    ``label`` names the run in titles and legends.
-    """
-
-    arrays: dict[str, np.ndarray]
-    summary: dict[str, Any] = field(default_factory=dict)
-    label: str = ""
-
-    @classmethod
-    def load(cls, directory: str | Path, label: str | None = None) -> "RunData":
-        """Read ``directory/record.npz`` and ``directory/summary.json``."""
-        d = Path(directory)
-        npz, js = d / "record.npz", d / "summary.json"
-        if not npz.is_file():
-            raise ConfigError(f"'{d}' holds no record.npz: expected a directory written by 'uvservo run --out {d}'")
-        with np.load(npz) as data:
-            arrays = {k: data[k] for k in data.files}
-        summary = json.loads(js.read_text()) if js.is_file() else {}
-        return cls(arrays, summary, label if label is not None else d.name)
-
-    @classmethod
-    def from_record(cls, record, label: str = "") -> "RunData":
-        """From a record in memory (:class:`uvservo.record.ServoRecord` or :class:`uvservo.sim.RunRecord`)."""
-        return cls(record.arrays(), record.summary(), label)
-
-    # ------------------------------------------------------------ what the figures need
-    @property
-    def steps(self) -> int:
-        return int(len(self.arrays.get("q", ())))
-
-    @property
-    def config(self) -> dict[str, Any]:
-        return self.summary.get("config") or {}
-
-    @property
-    def has_truth(self) -> bool:
-        T = self.arrays.get("true_T_world_cam")
-        return T is not None and len(T) > 0
-
-    def camera_model(self) -> tuple[np.ndarray, tuple[int, int]]:
-        """``K (3, 3)`` and ``(width, height)`` px of the camera, from the config (800 px, 1000 x 1000 if absent)."""
-        cam = self.config.get("camera") or {}
-        f = float(cam.get("focal_length_px", 800.0))
-        w, h = int(cam.get("image_width_px", 1000)), int(cam.get("image_height_px", 1000))
-        cx, cy = cam.get("principal_point_px") or (w / 2.0, h / 2.0)
-        return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]]), (w, h)
-
-    def describe(self) -> str:
-        """What the config varies (feature, estimator, beta) and how the run ended."""
-        cfg = self.config
-        parts = [p for p in (
-            (cfg.get("feature") or {}).get("name"),
-            (cfg.get("estimator") or {}).get("name"),
-            f"beta = {cfg['control']['beta']:g}" if "beta" in (cfg.get("control") or {}) else None,
-        ) if p]
-        status = self.summary.get("status")
-        outcome = f"{status}, {self.summary.get('iterations', self.steps)} iterations" if status else ""
-        return ": ".join(p for p in (", ".join(parts), outcome) if p)
-
-    def title(self) -> str:
-        """The label, then :meth:`describe`."""
-        return " - ".join(p for p in (self.label or "run", self.describe()) if p)
-
-
-# ---------------------------------------------------------------- pure functions
-def camera_frustum(T_world_cam: np.ndarray, K: np.ndarray, image_size: tuple[int, int], depth_m: float) -> np.ndarray:
-    """The five corners of a camera's viewing pyramid in the world, ``(5, 3)`` metres.
-
-    Row 0 is the centre; rows 1-4 the image corners (top-left, top-right,
-    bottom-right, bottom-left, pixel order) back-projected to ``depth_m``
-    along the optical axis.
-    """
-    w, h = image_size
-    corners = np.array([[0.0, 0.0, 1.0], [w, 0.0, 1.0], [w, h, 1.0], [0.0, h, 1.0]])
-    rays = (np.linalg.inv(K) @ corners.T).T * depth_m
-    cam = np.vstack([np.zeros(3), rays])
-    return cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
-
-
-def feature_mse(error: np.ndarray) -> np.ndarray:
-    """Mean square of ``error (K, M)`` per step, ``(K,)``: ``mean_i (s_i - s*_i)^2`` (NaN rows stay NaN)."""
-    e = np.asarray(error, dtype=float)
-    if e.ndim != 2 or e.shape[1] == 0:
-        return np.full(len(e), np.nan)
-    return np.mean(e**2, axis=1)
-
-
-def path_length_m(T_world_cam: np.ndarray) -> float:
-    """Length of the camera centre's path, metres, from poses ``(K, 4, 4)``."""
-    T = np.asarray(T_world_cam, dtype=float)
-    if len(T) < 2:
-        return 0.0
-    return float(np.sum(np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)))
 
 
 # ---------------------------------------------------------------- panels
@@ -180,9 +69,14 @@ def new_figure(width: float, height: float, **margins):
 
 
 def _no_data(ax, text: str) -> None:
-    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=9, color="0.4")
+    """Say in the panel that there is nothing to draw (2-D and 3-D axes alike)."""
+    # Axes3D.text takes (x, y, z, s): its 2-D text in axes coordinates is text2D
+    put = getattr(ax, "text2D", ax.text)
+    put(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, fontsize=9, color="0.4")
     ax.set_xticks([])
     ax.set_yticks([])
+    if hasattr(ax, "set_zticks"):
+        ax.set_zticks([])
 
 
 def _draw_frustum(ax, T: np.ndarray, K, size, depth: float, color: str, label: str) -> None:
@@ -215,27 +109,31 @@ def camera_path_panel(ax, run: RunData, middle: bool = False) -> None:
         ax.set_title("camera path")
         return
     T = a["true_T_world_cam"]
+    T = T[np.isfinite(T).all(axis=(1, 2))]  # has_truth: at least one finite pose
     centres = T[:, :3, 3]
     target = a.get("true_target_world", np.empty((0, 3)))
+    target = target[np.isfinite(target).all(axis=1)] if target.ndim == 2 and target.shape[1:] == (3,) else np.empty((0, 3))
     Td = a.get("true_T_world_cam_desired")
+    Td = Td if Td is not None and Td.shape == (4, 4) and np.isfinite(Td).all() else None
     K, size = run.camera_model()
     ref = target.mean(axis=0) if len(target) else centres[0] + T[0, :3, 2]
     depth = 0.25 * float(np.linalg.norm(ref - centres[0]))
+    depth = depth if np.isfinite(depth) and depth > 0 else 0.1
     ax.plot(centres[:, 0], centres[:, 1], centres[:, 2], color="0.2", lw=1.2, marker=".", ms=2.5, label="camera centre path")
     _draw_frustum(ax, T[0], K, size, depth, _INITIAL, "initial camera")
-    if Td is not None and Td.shape == (4, 4):
+    if Td is not None:
         _draw_frustum(ax, Td, K, size, depth, _DESIRED, "desired camera")
     if middle and len(T) > 2:
         k = _halfway(T)
         _draw_frustum(ax, T[k], K, size, depth, _MIDDLE, f"camera halfway along the path (step {k})")
-    cams = np.vstack([centres, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None and t.shape == (4, 4))])
+    cams = np.vstack([centres, *(camera_frustum(t, K, size, depth) for t in (T[0], Td) if t is not None)])
     with_target = np.vstack([cams, target]) if len(target) else cams
     # the target is drawn when it does not shrink the cameras' path to a speck
     show_target = len(target) and np.ptp(with_target, axis=0).max() < 2.0 * np.ptp(cams, axis=0).max()
     if show_target:
         ax.scatter(target[:, 0], target[:, 1], target[:, 2], color="tab:green", s=14, depthshade=False, label="target points")
     pts = with_target if show_target else cams
-    equal_axes_3d(ax, pts)
+    equal_axes_3d(ax, pts[np.isfinite(pts).all(axis=1)])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -258,6 +156,8 @@ def image_panel(ax, run: RunData, title: str = "image trajectories") -> None:
         _no_data(ax, "no image points recorded")
         return
     ids = a.get("ids", np.arange(points.shape[1]))
+    if len(ids) != points.shape[1]:
+        ids = np.arange(points.shape[1])
     colours = [f"C{i % 10}" for i in range(points.shape[1])]
     for j in range(points.shape[1]):
         ax.plot(points[:, j, 0], points[:, j, 1], color=colours[j], lw=1.0, label=f"point {int(ids[j])}")
@@ -312,7 +212,7 @@ def joint_panel(ax, run: RunData) -> None:
     qd = a.get("q_desired")
     for j in range(q.shape[1]):
         (line,) = ax.plot(np.arange(len(q)), q[:, j], lw=1.3, label=f"q{j + 1}")
-        if qd is not None and len(qd) == q.shape[1]:
+        if qd is not None and len(qd) == q.shape[1] and np.isfinite(qd[j]):
             ax.axhline(qd[j], color=line.get_color(), lw=0.7, ls="--")
     ax.plot([], [], color="0.4", lw=0.7, ls="--", label="desired")
     ax.grid(True, alpha=0.3)
@@ -443,27 +343,3 @@ def image_comparison_figure(runs: Sequence[RunData], labels: Sequence[str], titl
     return fig
 
 
-def save_figure(fig, directory: str | Path, stem: str, dpi: int = 110) -> list[Path]:
-    """Write ``stem.png`` and ``stem.svg`` into ``directory``; returns both paths."""
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    paths = [d / f"{stem}.png", d / f"{stem}.svg"]
-    fig.savefig(paths[0], dpi=dpi)
-    fig.savefig(paths[1])
-    return paths
-
-
-def plot_run(run_dir: str | Path, out: str | Path | None = None) -> list[Path]:
-    """Every figure of the run in ``run_dir`` into ``out`` (default ``run_dir/figures``).
-
-    Writes ``run`` (the four panels), ``joint_velocities`` and, when nu was
-    recorded, ``nu``, each as PNG and SVG.
-    """
-    run = RunData.load(run_dir)
-    out = Path(out) if out is not None else Path(run_dir) / "figures"
-    paths = save_figure(run_figure(run), out, "run")
-    paths += save_figure(joint_velocity_figure(run), out, "joint_velocities")
-    nu = run.arrays.get("nu")
-    if nu is not None and np.isfinite(nu).any():
-        paths += save_figure(nu_figure([run], [run.label], f"{run.label}: nu (eq. 9) per iteration"), out, "nu")
-    return paths
