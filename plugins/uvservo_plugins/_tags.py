@@ -69,7 +69,12 @@ def aruco_dictionary(name: str) -> "cv2.aruco.Dictionary":
     """
     names = dictionary_names()
     if name not in names:
-        close = difflib.get_close_matches(str(name), names, n=3, cutoff=0.5)
+        close: list[str] = []
+        for match in difflib.get_close_matches(str(name), names, n=6, cutoff=0.5):
+            # OpenCV spells some names twice ('36h11' and '36H11'): suggest one of each
+            if match.lower() not in {c.lower() for c in close}:
+                close.append(match)
+        close = close[:3]
         hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
         raise ValueError(f"Unknown tag dictionary {name!r}.{hint} Available: {', '.join(names)}.")
     return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))

@@ -1,0 +1,328 @@
+"""Fiducial tags (AprilTag 36h11 by default, or any ``cv2.aruco`` dictionary): four corners per tag, stable ids.
+
+Each tag found gives its four outer corners, the corners of its black
+border, as points with ids ``4 * tag_id + corner``, ``corner`` in OpenCV's
+ArUco order: 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left of the tag
+as printed (clockwise in the image when the tag is seen from the front).
+Points are in uvservo's pixel convention, pixel centres at +0.5 (OpenCV's
+coordinates plus 0.5).
+
+Corners are refined to sub-pixel by fitting a straight line to each side of
+the black border (its edge found along the side's normal where the grey
+level crosses the mean of the dark and light levels) and intersecting
+neighbouring lines; a tag whose sides cannot be fitted keeps the
+detector's own sub-pixel corners.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from uvservo.config import ComponentConfig
+from uvservo.interfaces import FeatureExtractor, ImagePoints, Observation
+
+from .._tags import DEFAULT_DICTIONARY, aruco_dictionary, corner_ids, tag_cells
+
+__all__ = ["AprilTagFeatureExtractor", "AprilTagFeatureExtractorConfig", "UndistortConfig", "refine_corners_by_lines"]
+
+_REFINEMENT = {
+    "lines": cv2.aruco.CORNER_REFINE_SUBPIX,  # the fit starts from the detector's sub-pixel corners
+    "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
+    "corner-subpix": cv2.aruco.CORNER_REFINE_NONE,
+    "none": cv2.aruco.CORNER_REFINE_NONE,
+}
+_SAMPLES = 16  # edge points per side
+_OFFSETS = np.linspace(-1.0, 1.0, 17)  # along the normal, in units of the profile's half-width
+_ALONG = np.linspace(0.12, 0.88, _SAMPLES)  # a cell away from the corners, where the other side's edge is
+
+
+class UndistortConfig(ComponentConfig):
+    camera_matrix: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]] = Field(
+        description="calibration assumed: the camera's 3x3 intrinsic matrix K, pixels, in OpenCV's convention "
+        "(pixel centres at integers, as cv2.calibrateCamera gives it)"
+    )
+    distortion: tuple[float, ...] = Field(
+        description="calibration assumed: OpenCV's distortion coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, "
+        "s3, s4[, tx, ty]]]]): 4, 5, 8, 12 or 14 numbers"
+    )
+
+    @field_validator("distortion")
+    @classmethod
+    def _count(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        if len(value) not in (4, 5, 8, 12, 14):
+            raise ValueError(f"expected 4, 5, 8, 12 or 14 distortion coefficients (OpenCV's order), got {len(value)}")
+        return value
+
+    @field_validator("camera_matrix")
+    @classmethod
+    def _intrinsics(cls, value):
+        K = np.asarray(value, dtype=float)
+        if not (K[0, 0] > 0 and K[1, 1] > 0 and np.allclose(K[2], [0.0, 0.0, 1.0]) and K[1, 0] == 0.0):
+            raise ValueError(f"expected an intrinsic matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {value}")
+        return value
+
+
+class AprilTagFeatureExtractorConfig(ComponentConfig):
+    dictionary: str = Field(
+        DEFAULT_DICTIONARY,
+        description="the tag family: any cv2.aruco predefined dictionary, e.g. 'DICT_APRILTAG_36h11', 'DICT_4X4_50'",
+    )
+    tag_ids: tuple[int, ...] | None = Field(
+        None,
+        description="the target's tags: every one gives four points in this order, NaN while not seen, so the point "
+        "set has a fixed size; other tags are ignored. When the observation names point ids (a simulated camera), "
+        "the points are those it names of these tags. Default: the points the observation names, else every tag "
+        "seen, by id",
+    )
+    corner_refinement: Literal["lines", "subpix", "corner-subpix", "none"] = Field(
+        "lines",
+        description="'lines': a line fitted to each side of the black border, corners where they meet (the most "
+        "accurate: 0.05 px RMS on rendered tags); 'subpix': the detector's CORNER_REFINE_SUBPIX (0.23 px RMS, biased "
+        "toward the tag's inside); 'corner-subpix': cv2.cornerSubPix on the detector's corners (0.20 px); 'none'",
+    )
+    refinement_window_px: int = Field(
+        4, ge=1, le=20, description="half-size of the window of 'subpix' and 'corner-subpix' (and of the start of 'lines')"
+    )
+    threshold_window_min_px: int = Field(
+        13,
+        ge=3,
+        description="the smallest window of the detector's adaptive threshold (odd); windows of min, min + step, ... "
+        "up to max are tried. A window of 3 px finds tags in poor light but triples the detection time",
+    )
+    threshold_window_max_px: int = Field(23, ge=3, description="the largest window of the adaptive threshold")
+    threshold_window_step_px: int = Field(10, ge=1, description="step between the adaptive threshold's windows")
+    min_tag_perimeter: float = Field(
+        0.03, gt=0, lt=4, description="smallest tag perimeter searched for, as a fraction of the image's larger side"
+    )
+    undistort: UndistortConfig | None = Field(
+        None,
+        description="calibration assumed: the camera's intrinsics and lens distortion (from cv2.calibrateCamera), to "
+        "remove the lens's distortion from the corners (cv2.undistortPoints with P = the camera matrix). The "
+        "uncalibrated servo needs no lens model; this is for users who have one",
+    )
+
+    @field_validator("dictionary")
+    @classmethod
+    def _known_dictionary(cls, name: str) -> str:
+        aruco_dictionary(name)  # a did-you-mean ValueError for an unknown name
+        return name
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.threshold_window_max_px < self.threshold_window_min_px:
+            raise ValueError(
+                f"threshold_window_max_px ({self.threshold_window_max_px}) must be >= threshold_window_min_px "
+                f"({self.threshold_window_min_px})"
+            )
+        if self.tag_ids is not None:
+            count = len(aruco_dictionary(self.dictionary).bytesList)
+            bad = [t for t in self.tag_ids if not 0 <= t < count]
+            if bad:
+                raise ValueError(f"tag_ids {bad} are not in {self.dictionary}, whose ids are 0..{count - 1}")
+            if len(set(self.tag_ids)) != len(self.tag_ids):
+                raise ValueError(f"tag_ids must be distinct, got {list(self.tag_ids)}")
+        return self
+
+
+def _fit_lines(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total-least-squares lines through ``points (..., S, 2)`` weighted by ``weights (..., S)``: unit normals
+    ``(..., 2)`` and offsets ``(...,)``, the line being ``normal . x = offset``."""
+    w = weights / np.maximum(weights.sum(-1, keepdims=True), 1e-12)
+    centre = (w[..., None] * points).sum(-2)
+    d = points - centre[..., None, :]
+    sxx = (w * d[..., 0] ** 2).sum(-1)
+    syy = (w * d[..., 1] ** 2).sum(-1)
+    sxy = (w * d[..., 0] * d[..., 1]).sum(-1)
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # the direction of largest spread
+    normal = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return normal, (normal * centre).sum(-1)
+
+
+def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, iterations: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Tag corners where lines fitted to the sides of the black border meet.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8 or float array
+        The image.
+    quads : (K, 4, 2) array
+        Approximate corners of ``K`` tags, OpenCV's pixel coordinates (centres at integers), in order around
+        each tag.
+    cells : int
+        Cells along a tag's side, border included (8 for AprilTag 36h11): the profile across an edge stays
+        within half a cell, so it sees the border and the white beside it and no data bit.
+    iterations : int
+        Passes; each samples the edges along the previous pass's sides.
+
+    Returns
+    -------
+    corners : (K, 4, 2) array
+        Refined corners, OpenCV's coordinates.
+    fitted : (K,) bool array
+        Whether each tag was refined; the others keep ``quads``.
+    """
+    image = np.ascontiguousarray(gray, dtype=np.float32)
+    start = np.asarray(quads, dtype=float)
+    q = start.copy()
+    K = len(q)
+    fitted = np.ones(K, dtype=bool)
+    if K == 0:
+        return q, fitted
+    for _ in range(iterations):
+        a, b = q, np.roll(q, -1, axis=1)  # side j runs from corner j to corner j + 1
+        d = b - a
+        length = np.linalg.norm(d, axis=-1)
+        u = d / np.maximum(length, 1e-9)[..., None]
+        n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+        inward = ((q.mean(1, keepdims=True) - (a + b) / 2) * n).sum(-1)
+        n = n * np.where(inward < 0, -1.0, 1.0)[..., None]
+        half = np.clip(0.45 * length / cells, 1.0, 5.0)  # (K, 4) px
+        base = a[:, :, None, :] + _ALONG[None, None, :, None] * d[:, :, None, :]  # (K, 4, S, 2)
+        step = (half[..., None] * n)  # (K, 4, 2)
+        samples = base[..., None, :] + _OFFSETS[:, None] * step[:, :, None, None, :]  # (K, 4, S, P, 2)
+        flat = samples.reshape(-1, len(_OFFSETS), 2).astype(np.float32)
+        profile = cv2.remap(image, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        profile = profile.reshape(K, 4, _SAMPLES, len(_OFFSETS)).astype(float)
+        lo, hi = profile.min(-1), profile.max(-1)
+        level = (lo + hi) / 2
+        above = profile > level[..., None]
+        # from the white outside (negative offsets) into the black border: the crossing nearest the middle
+        crossing = above[..., :-1] & ~above[..., 1:]
+        centre = (len(_OFFSETS) - 2) / 2
+        distance = np.where(crossing, np.abs(np.arange(len(_OFFSETS) - 1) - centre), np.inf)
+        k = np.argmin(distance, axis=-1)
+        p0 = np.take_along_axis(profile, k[..., None], -1)[..., 0]
+        p1 = np.take_along_axis(profile, (k + 1)[..., None], -1)[..., 0]
+        frac = (p0 - level) / np.where(p0 > p1, p0 - p1, 1.0)
+        offset = (_OFFSETS[k] + frac * (_OFFSETS[1] - _OFFSETS[0])) * half[..., None]  # (K, 4, S) px
+        good = np.isfinite(distance.min(-1)) & (hi - lo > 16.0)
+        edge = base + offset[..., None] * n[:, :, None, :]
+        weights = good.astype(float)
+        normal, c = _fit_lines(edge, weights)
+        # one pass of outlier rejection: edge points off the line by over 3 robust sigmas (at least 0.3 px)
+        residual = np.abs((edge * normal[:, :, None, :]).sum(-1) - c[..., None])
+        ranked = np.sort(np.where(good, residual, np.inf), axis=-1)
+        median = np.take_along_axis(ranked, (good.sum(-1) // 2)[..., None], -1)[..., 0]
+        spread = np.where(np.isfinite(median), median, 0.0)
+        weights = (good & (residual <= np.maximum(4.5 * spread, 0.3)[..., None])).astype(float)
+        normal, c = _fit_lines(edge, weights)
+        enough = (weights.sum(-1) >= 4).all(-1)
+        # corner j is where side j - 1 meets side j
+        n1, c1 = np.roll(normal, 1, axis=1), np.roll(c, 1, axis=1)
+        det = n1[..., 0] * normal[..., 1] - n1[..., 1] * normal[..., 0]
+        safe = np.where(np.abs(det) > 1e-6, det, 1.0)
+        corner = np.stack([(c1 * normal[..., 1] - n1[..., 1] * c) / safe, (n1[..., 0] * c - c1 * normal[..., 0]) / safe], -1)
+        moved = np.linalg.norm(corner - start, axis=-1).max(-1)
+        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * length.min(-1) / cells + 1.0)
+        fitted &= ok
+        q = np.where(ok[:, None, None], corner, q)
+    return np.where(fitted[:, None, None], q, start), fitted
+
+
+class AprilTagFeatureExtractor(FeatureExtractor):
+    """Finds fiducial tags with ``cv2.aruco`` and returns their corners as points ``4 * tag_id + corner``.
+
+    The expected points are the corners of ``tag_ids`` in that order, or the
+    point ids the observation names (a simulated camera names its target's),
+    those of ``tag_ids`` when both are given; each is NaN while its tag is
+    not seen. Without either, every tag seen gives its corners, by tag id. A
+    tag found twice in one image is reported missing rather than guessed. The
+    image may be grey ``(H, W)`` or RGB ``(H, W, 3)``, uint8.
+    """
+
+    Config = AprilTagFeatureExtractorConfig
+
+    def __init__(self, config=None, **params):
+        super().__init__(config, **params)
+        c = self.config
+        self._cells = tag_cells(c.dictionary)
+        self._detector_obj: cv2.aruco.ArucoDetector | None = None  # built on first use
+        self._expected = None if c.tag_ids is None else corner_ids(c.tag_ids)
+        if c.undistort is not None:
+            self._K = np.array(c.undistort.camera_matrix, dtype=float)
+            self._dist = np.array(c.undistort.distortion, dtype=float)
+
+    def __getstate__(self):
+        # OpenCV's detector does not pickle: a copy builds its own
+        state = self.__dict__.copy()
+        state["_detector_obj"] = None
+        return state
+
+    def _detector(self) -> "cv2.aruco.ArucoDetector":
+        detector = self._detector_obj
+        if detector is None:
+            c = self.config
+            p = cv2.aruco.DetectorParameters()
+            p.cornerRefinementMethod = _REFINEMENT[c.corner_refinement]
+            p.cornerRefinementWinSize = c.refinement_window_px
+            p.adaptiveThreshWinSizeMin = c.threshold_window_min_px
+            p.adaptiveThreshWinSizeMax = c.threshold_window_max_px
+            p.adaptiveThreshWinSizeStep = c.threshold_window_step_px
+            p.minMarkerPerimeterRate = c.min_tag_perimeter
+            self._detector_obj = detector = cv2.aruco.ArucoDetector(aruco_dictionary(c.dictionary), p)
+        return detector
+
+    def _gray(self, observation: Observation) -> np.ndarray:
+        image = observation.image
+        if image is None:
+            raise ValueError("the 'apriltag' extractor needs an observation with an image (a camera that takes pictures); got one without")
+        image = np.asarray(image)
+        if image.dtype != np.uint8:
+            raise ValueError(f"the 'apriltag' extractor expects a uint8 image, got dtype {image.dtype}")
+        if image.ndim == 3 and image.shape[2] == 1:
+            image = image[..., 0]
+        elif image.ndim == 3 and image.shape[2] == 3:
+            image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+        elif image.ndim != 2:
+            raise ValueError(
+                f"the 'apriltag' extractor expects a grey (H, W) or RGB (H, W, 3) image, got shape {image.shape}"
+            )
+        if min(image.shape) < 8:
+            raise ValueError(f"the 'apriltag' extractor got an image of shape {image.shape}, too small to hold a tag")
+        return np.ascontiguousarray(image)
+
+    def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
+        """Tags found in ``gray (H, W)`` uint8: ``tag_id -> (4, 2)`` corners, uvservo's pixel convention.
+
+        Tags found more than once are left out.
+        """
+        c = self.config
+        corners, ids, _ = self._detector().detectMarkers(gray)
+        if ids is None or len(ids) == 0:
+            return {}
+        quads = np.concatenate([np.asarray(q, dtype=float).reshape(1, 4, 2) for q in corners])
+        if c.corner_refinement == "lines":
+            quads, _ = refine_corners_by_lines(gray, quads, self._cells)
+        elif c.corner_refinement == "corner-subpix":
+            w = c.refinement_window_px
+            flat = quads.reshape(-1, 1, 2).astype(np.float32)
+            criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+            quads = cv2.cornerSubPix(gray, flat, (w, w), (-1, -1), criteria).reshape(-1, 4, 2).astype(float)
+        if c.undistort is not None:
+            flat = quads.reshape(-1, 1, 2)
+            quads = cv2.undistortPoints(flat, self._K, self._dist, P=self._K).reshape(-1, 4, 2)
+        ids = ids.ravel().astype(int)
+        unique, counts = np.unique(ids, return_counts=True)
+        once = set(unique[counts == 1].tolist())
+        # OpenCV's pixel centres are at integers, ours at +0.5
+        return {int(t): q + 0.5 for t, q in zip(ids, quads) if int(t) in once}
+
+    def extract(self, observation: Observation) -> ImagePoints:
+        found = self.detect(self._gray(observation))
+        expected = self._expected
+        if observation.ids is not None:
+            named = np.asarray(observation.ids, dtype=int).reshape(-1)
+            # the points the observation names, of the configured tags only
+            expected = named if expected is None else named[np.isin(named, expected)]
+        elif expected is None:
+            expected = corner_ids(sorted(found))
+        xy = np.full((len(expected), 2), np.nan)
+        for row, pid in enumerate(expected):
+            quad = found.get(int(pid) // 4)
+            if quad is not None:
+                xy[row] = quad[int(pid) % 4]
+        return ImagePoints(xy=xy, ids=expected)
