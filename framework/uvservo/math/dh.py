@@ -43,6 +43,16 @@ def _check_q(q, n: int, name: str = "q") -> np.ndarray:
     return q
 
 
+def _arrays(dh, q) -> tuple[np.ndarray, np.ndarray]:
+    """``dh (n, 4)`` and ``q (n,)`` as float arrays, checked in full only when their shapes are wrong."""
+    dh = np.asarray(dh, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if dh.ndim != 2 or dh.shape[1] != 4 or q.shape != (dh.shape[0],):
+        _check_dh(dh)
+        _check_q(q, len(dh))
+    return dh, q
+
+
 def _check_transform(T, name: str) -> np.ndarray:
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
@@ -164,11 +174,7 @@ def forward_kinematics(dh, q, T_base=None, T_tool=None) -> np.ndarray:
     T_base : (4, 4) array, optional, pose of frame 0 in the world
     T_tool : (4, 4) array, optional, pose of the tool in the last link frame
     """
-    dh = np.asarray(dh, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if dh.ndim != 2 or dh.shape[1] != 4 or q.shape != (dh.shape[0],):
-        _check_dh(dh)
-        _check_q(q, len(dh))
+    dh, q = _arrays(dh, q)
     f, _ = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=False)
     T = _to_matrix(f)
     return T if T_tool is None else T @ np.asarray(T_tool, dtype=float)
@@ -216,11 +222,7 @@ def geometric_jacobian(dh, q, T_tool=None, T_base=None) -> np.ndarray:
     T_tool : (4, 4) array, optional, pose of the tool in the last link frame
     T_base : (4, 4) array, optional, pose of frame 0 in the world
     """
-    dh = np.asarray(dh, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if dh.ndim != 2 or dh.shape[1] != 4 or q.shape != (dh.shape[0],):
-        _check_dh(dh)
-        _check_q(q, len(dh))
+    dh, q = _arrays(dh, q)
     last, frames = _chain(dh, q, None if T_base is None else np.asarray(T_base, dtype=float), keep=True)
     return _jacobian_from_frames(last, frames, T_tool)
 

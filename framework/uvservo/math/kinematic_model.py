@@ -26,7 +26,7 @@ __all__ = ["KinematicModel", "DHModel"]
 class KinematicModel(ABC):
     """A serial arm's forward kinematics and geometric Jacobian, from its base frame to its flange.
 
-    Subclasses implement :attr:`n_joints`, :attr:`joint_limits`,
+    Subclasses implement :attr:`joint_limits`,
     :meth:`T_base_flange` and :meth:`jacobian`; :meth:`flange_jacobian`
     follows from them.
     """
@@ -36,13 +36,13 @@ class KinematicModel(ABC):
 
     @property
     @abstractmethod
-    def n_joints(self) -> int:
-        """Number of joints ``n`` the model moves."""
-
-    @property
-    @abstractmethod
     def joint_limits(self) -> np.ndarray:
         """``(n, 2)`` lower and upper joint limits (rad, or m for a prismatic joint); infinite where unlimited."""
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints ``n`` the model moves: one per row of :attr:`joint_limits`."""
+        return len(self.joint_limits)
 
     @abstractmethod
     def T_base_flange(self, q: np.ndarray) -> np.ndarray:
@@ -92,10 +92,6 @@ class DHModel(KinematicModel):
     def dh(self) -> np.ndarray:
         """The DH table ``(n, 4)`` (read-only)."""
         return self._dh
-
-    @property
-    def n_joints(self) -> int:
-        return len(self._dh)
 
     @property
     def joint_limits(self) -> np.ndarray:

@@ -239,10 +239,6 @@ class UrdfChain(KinematicModel):
         return leaves[0]
 
     @property
-    def n_joints(self) -> int:
-        return len(self.joints)
-
-    @property
     def joint_names(self) -> list[str]:
         """The moving joints' names, in the order of ``q``."""
         return [j.name for j in self.joints]
@@ -253,8 +249,9 @@ class UrdfChain(KinematicModel):
 
     def _q(self, q) -> list[float]:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.n_joints,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"{self.name}: q must be a finite ({self.n_joints},) vector, got {q!r}")
+        n = len(self.joints)
+        if q.shape != (n,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{self.name}: q must be a finite ({n},) vector, got {q!r}")
         return q.tolist()
 
     def _frames(self, q) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, bool]]]:

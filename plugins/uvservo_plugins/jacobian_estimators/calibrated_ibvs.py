@@ -25,6 +25,9 @@ __all__ = ["CalibratedIbvsJacobianEstimatorConfig", "CalibratedIbvsJacobianEstim
 #: inverse depths are kept at least this, 1/m (a point 1 km away): an estimate never reaches zero or below
 _MIN_INVERSE_DEPTH_PER_M = 1e-3
 
+#: the opening of the descriptions of the depth filter's fields
+_ESTIMATED = "depth = 'estimated': "
+
 
 class CalibratedIbvsJacobianEstimatorConfig(CalibratedArmConfig, IntrinsicsConfig):
     """The calibration classical IBVS assumes: intrinsics, hand-eye, kinematic model and depths."""
@@ -48,19 +51,18 @@ class CalibratedIbvsJacobianEstimatorConfig(CalibratedArmConfig, IntrinsicsConfi
         description="calibration assumed: the desired depth Z* of each point in the desired camera, metres, in the "
         "order of the point ids; 'none': depth_m for every point",
     )
+    # the online inverse-depth filter of depth = 'estimated'
     depth_noise_px: float = Field(
-        0.1, gt=0, description="depth = 'estimated': image noise the inverse-depth filter assumes, pixels"
+        0.1, gt=0, description=_ESTIMATED + "image noise the inverse-depth filter assumes, pixels"
     )
     inverse_depth_prior_std_per_m: float = Field(
-        0.5, gt=0, description="depth = 'estimated': standard deviation of the prior 1/Z* of each point, 1/m"
+        0.5, gt=0, description=_ESTIMATED + "standard deviation of the prior 1/Z* of each point, 1/m"
     )
     inverse_depth_process_std_per_m: float = Field(
-        0.01,
-        ge=0,
-        description="depth = 'estimated': standard deviation of the change of 1/Z per sample beyond the modelled "
-        "motion, 1/m",
+        0.01, ge=0, description=_ESTIMATED + "standard deviation of the change of 1/Z per sample beyond the "
+        "modelled motion, 1/m"
     )
-    min_depth_m: float = Field(0.01, gt=0, description="depth = 'estimated': estimates are kept at least this, metres")
+    min_depth_m: float = Field(0.01, gt=0, description=_ESTIMATED + "estimates are kept at least this, metres")
 
     @field_validator("desired_depths_m")
     @classmethod

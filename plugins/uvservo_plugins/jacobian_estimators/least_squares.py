@@ -10,7 +10,7 @@ from pydantic import Field, model_validator
 from scipy.linalg import blas
 
 from uvservo.errors import ConfigError
-from uvservo.estimation.checks import as_vector, check_seed_jacobian, check_sizes
+from uvservo.estimation.checks import as_vector, check_sizes
 from uvservo.estimation.health import HealthConfig, jacobian_validity
 from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq_unchecked
 from uvservo.estimation.broyden import broyden_update_unchecked
@@ -279,12 +279,7 @@ class LeastSquaresJacobianEstimator(SizedJacobianEstimator):
 
         The sample ``(q, s)`` joins the memory unless it is already the newest.
         """
-        n, m = self._sizes("initialize")
-        where = f"{type(self).__name__}.initialize"
-        q = as_vector(q, n, "q", where)
-        s = as_vector(s, m, "s", where)
-        J = check_seed_jacobian(J, (m, n), where)
-        self._health.start(J)
+        q, s, J = self._start_seed(q, s, J)
         if self._stale_before is not None and self.config.forget_on_reexplore:
             self._memory.discard_before(self._stale_before)
         self._stale_before = None

@@ -13,9 +13,9 @@ from scipy.spatial.transform import Rotation
 
 from uvservo.config import ComponentConfig
 from uvservo.errors import JointLimitError, UnreachableError
-from uvservo.interfaces import Robot
 from uvservo.math.transforms import make_transform
-from uvservo.sim import SimulatedRobot
+
+from ._joint_state import JointStateRobot
 
 __all__ = ["FreeCameraRobot", "FreeCameraRobotConfig"]
 
@@ -29,7 +29,7 @@ def _pose(q: np.ndarray) -> np.ndarray:
     return make_transform(Rotation.from_rotvec(q[3:]).as_matrix(), q[:3])
 
 
-class FreeCameraRobot(Robot, SimulatedRobot):
+class FreeCameraRobot(JointStateRobot):
     """Six-DOF camera moved directly in its pose parameters."""
 
     Config = FreeCameraRobotConfig
@@ -38,24 +38,7 @@ class FreeCameraRobot(Robot, SimulatedRobot):
         super().__init__(config, **params)
         c = self.config
         lim = np.array([c.translation_limit_m] * 3 + [c.rotation_limit_rad] * 3)
-        self._limits = np.stack([-lim, lim], axis=1)
-        self._q = np.zeros(6)
-
-    @property
-    def n_joints(self) -> int:
-        return 6
-
-    @property
-    def joint_limits(self) -> np.ndarray:
-        return self._limits.copy()
-
-    @property
-    def q(self) -> np.ndarray:
-        return self._q.copy()
-
-    @property
-    def q_start(self) -> np.ndarray:
-        return np.zeros(6)
+        self._init_joints(np.stack([-lim, lim], axis=1), np.zeros(6))
 
     def _check(self, q: np.ndarray, what: str) -> None:
         out = np.flatnonzero((q < self._limits[:, 0]) | (q > self._limits[:, 1]))

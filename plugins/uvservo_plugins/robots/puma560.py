@@ -15,16 +15,12 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from uvservo.config import ComponentConfig
-from uvservo.errors import JointLimitError
-from uvservo.interfaces import Robot
-from uvservo.math.kinematics import (
-    PUMA560_DH,
-    PUMA560_JOINT_LIMITS_RAD,
-    DHChain,
-    inverse_kinematics,
-)
+from uvservo.math.dh import DHChain
+from uvservo.math.ik import inverse_kinematics
+from uvservo.math.puma560 import PUMA560_DH, PUMA560_JOINT_LIMITS_RAD
 from uvservo.math.transforms import euler_xyz_deg, make_transform
-from uvservo.sim import SimulatedRobot
+
+from ._joint_state import JointStateRobot
 
 __all__ = ["Puma560RobotConfig", "Puma560Robot", "DEFAULT_Q_START_RAD"]
 
@@ -111,7 +107,7 @@ def _limits_rad(joint_limits_deg) -> np.ndarray:
     return np.radians(np.asarray(joint_limits_deg, dtype=float))
 
 
-class Puma560Robot(Robot, SimulatedRobot):
+class Puma560Robot(JointStateRobot):
     """Eye-in-hand PUMA 560, kinematic simulation.
 
     A :class:`~uvservo.interfaces.Robot` (joint angles, velocity commands)
@@ -127,34 +123,13 @@ class Puma560Robot(Robot, SimulatedRobot):
         super().__init__(config, **params)
         cfg = self.config
         self._dh = np.array(PUMA560_DH)
-        self._limits = _limits_rad(cfg.joint_limits_deg)
+        self._init_joints(_limits_rad(cfg.joint_limits_deg), np.array(cfg.q_start_rad, dtype=float))
         self._T_flange_cam = make_transform(euler_xyz_deg(cfg.camera_rotation_deg), cfg.camera_translation_m)
         self._chain = DHChain(self._dh, self._T_flange_cam)
         # the limits as floats, for the check of every command
         self._lo, self._hi = self._limits[:, 0].tolist(), self._limits[:, 1].tolist()
-        self._q_start = np.array(cfg.q_start_rad, dtype=float)
-        self._q = self._q_start.copy()
 
-    # ------------------------------------------------------------ properties
-
-    @property
-    def n_joints(self) -> int:
-        return 6
-
-    @property
-    def joint_limits(self) -> np.ndarray:
-        """``(6, 2)`` lower and upper joint limits, radians."""
-        return self._limits.copy()
-
-    @property
-    def q(self) -> np.ndarray:
-        """``(6,)`` current joint positions, radians (a copy)."""
-        return self._q.copy()
-
-    @property
-    def q_start(self) -> np.ndarray:
-        """``(6,)`` the configuration a run starts from, radians."""
-        return self._q_start.copy()
+    # ------------------------------------------------------------ the camera mount
 
     @property
     def T_flange_cam(self) -> np.ndarray:
@@ -162,31 +137,6 @@ class Puma560Robot(Robot, SimulatedRobot):
         return self._T_flange_cam.copy()
 
     # ------------------------------------------------------------ motion
-
-    def _joint_vector(self, value, name: str) -> np.ndarray:
-        try:
-            v = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a numeric array of shape (6,), got {value!r}") from None
-        if v.shape != (6,):
-            raise ValueError(f"{name} must have shape (6,), got shape {v.shape}")
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise ValueError(f"{name} must be finite; joint(s) {(bad + 1).tolist()} are {v[bad].tolist()}")
-        return v
-
-    def _check_within_limits(self, q: np.ndarray, what: str) -> None:
-        lo, hi = self._limits[:, 0], self._limits[:, 1]
-        bad = np.flatnonzero((q < lo) | (q > hi))
-        if bad.size:
-            parts = []
-            for k in bad:
-                side, lim = ("lower", lo[k]) if q[k] < lo[k] else ("upper", hi[k])
-                parts.append(
-                    f"joint {k + 1} would reach {math.degrees(q[k]):.3f} deg, beyond its {side} limit "
-                    f"{math.degrees(lim):.3f} deg ({q[k]:.6f} vs {lim:.6f} rad)"
-                )
-            raise JointLimitError(f"{what}: " + "; ".join(parts))
 
     def reset(self, q: np.ndarray) -> None:
         """Move instantly to ``q (6,)`` radians.
