@@ -7,7 +7,8 @@ import pytest
 
 import uvservo
 from uvservo.errors import ConfigError, RegistryError, UnknownComponentError
-from uvservo.registry import KINDS, Registry
+from uvservo.kinds import KINDS
+from uvservo.registry import Registry
 
 from helpers import entry_point
 
@@ -24,8 +25,8 @@ def _registry(*eps):
 
 def test_every_kind_has_builtins():
     comps = uvservo.list_components()
-    assert set(comps) == set(KINDS)
-    for kind in KINDS:
+    assert list(comps) == [k.kind for k in KINDS]
+    for kind in comps:
         assert comps[kind], f"no built-in {kind}"
         for entry in comps[kind]:
             assert entry.distribution == "uvservo"
@@ -74,13 +75,24 @@ def test_same_entry_seen_twice_is_not_a_duplicate():
         reg.load("robots", "ghost")
 
 
-def test_component_tables_derive_from_the_kinds():
-    from uvservo.config import COMPONENT_TABLES
-    from uvservo.kinds import KINDS as KIND_TABLE
+def test_everything_about_a_kind_derives_from_the_one_table():
+    import uvservo.config as config
+    import uvservo.interfaces as interfaces
+    import uvservo.registry as registry
+    from uvservo.config import PipelineConfig
+    from uvservo.kinds import BY_KIND, ROLES, TABLES
 
-    assert COMPONENT_TABLES == {k.table: k.kind for k in KIND_TABLE}
-    assert list(COMPONENT_TABLES.values()) == list(KINDS)
-    assert KINDS == tuple(k.kind for k in KIND_TABLE)
+    assert tuple(PipelineConfig.model_fields)[: len(KINDS)] == tuple(k.table for k in KINDS)
+    assert list(TABLES) == [k.table for k in KINDS] == [k.role for k in KINDS] == list(ROLES)
+    assert list(BY_KIND) == [k.kind for k in KINDS]
+    assert [ROLES[k.role] for k in KINDS] == [k.interface for k in KINDS]
+    assert [k.group for k in KINDS] == [f"uvservo.{k.kind}" for k in KINDS]
+    for k in KINDS:
+        assert issubclass(k.interface, interfaces.Component) and k.interface.__module__ == "uvservo.interfaces"
+    # the old declarations are gone
+    assert not hasattr(config, "COMPONENT_TABLES")
+    assert "KINDS" not in registry.__all__ and registry.KINDS is KINDS
+    assert uvservo.KINDS is KINDS
 
 
 def test_plugin_import_failure_names_plugin_distribution_and_cause():

@@ -7,97 +7,46 @@ Build components by name with :func:`make`, compose them in a
     pipe = uvservo.Pipeline.from_config(uvservo.load_config("examples/configs/trifocal_b.toml"))
     record = pipe.run()  # in simulation, on the config's scenario
 
-``pipe.servo()`` is the same loop for a real arm and camera. The simulation
-(:mod:`uvservo.sim`: ``Scene``, ``RunRecord``, ``simulate``) is imported only
-when first used, so that importing the loop never imports it.
-"""
+``pipe.servo()`` is the same loop for a real arm and camera.
 
-from uvservo.config import (
-    ComponentConfig,
-    PipelineConfig,
-    RunConfig,
-    ScenarioConfig,
-    load_config,
-    parse_config,
-)
-from uvservo.errors import (
-    ConfigError,
-    DegenerateGeometryError,
-    JointLimitError,
-    LostFeaturesError,
-    RegistryError,
-    ServoFault,
-    SingularJacobianError,
-    UnknownComponentError,
-    UnreachableError,
-    UvservoError,
-)
-from uvservo.interfaces import (
-    Camera,
-    ControlLaw,
-    FeatureExtractor,
-    ImagePoints,
-    JacobianEstimator,
-    Observation,
-    ProjectiveFeature,
-    Robot,
-)
-from uvservo.pipeline import Pipeline
-from uvservo.record import STATUSES, ServoRecord
-from uvservo.registry import KINDS, Registry, list_components, load, make
-from uvservo.servo import Servo, Teaching
+Importing ``uvservo`` imports nothing else: each public name below is loaded
+from its module when first used (``uvservo.make`` loads the registry,
+``uvservo.Scene`` the simulation), so that importing the pure functions
+(``uvservo.math``, ``uvservo.geometry``, ``uvservo.estimation``) loads
+neither pydantic nor the rest of the framework.
+"""
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "__version__",
-    "make",
-    "load",
-    "list_components",
-    "Registry",
-    "KINDS",
-    "Pipeline",
-    "Servo",
-    "Teaching",
-    "ServoRecord",
-    "RunRecord",
-    "STATUSES",
-    "load_config",
-    "parse_config",
-    "ComponentConfig",
-    "PipelineConfig",
-    "RunConfig",
-    "ScenarioConfig",
-    "Robot",
-    "Camera",
-    "FeatureExtractor",
-    "ProjectiveFeature",
-    "JacobianEstimator",
-    "ControlLaw",
-    "Scene",
-    "Observation",
-    "ImagePoints",
-    "simulate",
-    "World",
-    "UvservoError",
-    "ConfigError",
-    "RegistryError",
-    "UnknownComponentError",
-    "ServoFault",
-    "DegenerateGeometryError",
-    "LostFeaturesError",
-    "SingularJacobianError",
-    "UnreachableError",
-    "JointLimitError",
-]
+#: module -> the public names it defines, loaded on first use
+_PUBLIC = {
+    "uvservo.registry": "make load list_components Registry",
+    "uvservo.kinds": "KINDS",
+    "uvservo.pipeline": "Pipeline",
+    "uvservo.servo": "Servo Teaching",
+    "uvservo.record": "ServoRecord STATUSES",
+    "uvservo.config": "load_config parse_config ComponentConfig PipelineConfig RunConfig ScenarioConfig",
+    "uvservo.interfaces": "Robot Camera FeatureExtractor ProjectiveFeature JacobianEstimator ControlLaw "
+    "Observation ImagePoints",
+    "uvservo.sim": "Scene RunRecord simulate World",
+    "uvservo.errors": "UvservoError ConfigError RegistryError UnknownComponentError ServoFault "
+    "DegenerateGeometryError LostFeaturesError SingularJacobianError UnreachableError JointLimitError OutputError",
+}
+_WHERE = {name: module for module, names in _PUBLIC.items() for name in names.split()}
 
-
-_SIMULATION = {"Scene", "RunRecord", "simulate", "World"}
+__all__ = ["__version__", *_WHERE]
 
 
 def __getattr__(name: str):
-    if name in _SIMULATION:
-        import uvservo.sim
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uvservo' has no attribute {name!r}")
+    import importlib
 
-        return getattr(uvservo.sim, name)
-    raise AttributeError(f"module 'uvservo' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # looked up once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

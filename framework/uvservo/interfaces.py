@@ -9,7 +9,12 @@ Array conventions, declared once for the whole library:
   ``T_world_cam`` is the camera's pose in the world frame.
 
 Every component is built from a frozen pydantic config (``Config`` class
-attribute) and keeps it as ``self.config``.
+attribute) and keeps it as ``self.config``; one that needs runtime objects
+besides its config (a driver, a device handle) names them in
+``required_resources`` and gets them as ``self.resources``; ``close()``
+releases them (see :class:`uvservo.component.Component`). The table of kinds
+that maps each interface to its registry key, entry-point group and config
+table is :data:`uvservo.kinds.KINDS`.
 
 The six interfaces are shaped like hardware: a robot reads its joint angles
 and takes joint velocities, a camera captures an image. Nothing here knows a
@@ -20,14 +25,13 @@ interfaces in :mod:`uvservo.sim`, which the servo loop never imports.
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar, Sequence
 
 import numpy as np
 
-from uvservo.config import ComponentConfig, validate_component_params
-from uvservo.errors import ConfigError
+from uvservo.component import Component
 
 __all__ = [
     "Component",
@@ -39,38 +43,7 @@ __all__ = [
     "ProjectiveFeature",
     "JacobianEstimator",
     "ControlLaw",
-    "INTERFACES",
 ]
-
-
-class Component(ABC):
-    """A configurable, swappable part of a pipeline.
-
-    Parameters
-    ----------
-    config : Config, optional
-        The component's validated config; the default config when omitted.
-    **params
-        Alternatively, the config's fields as keywords.
-    """
-
-    #: the component's pydantic config model (frozen, extra="forbid")
-    Config: ClassVar[type[ComponentConfig]] = ComponentConfig
-
-    def __init__(self, config: ComponentConfig | None = None, **params):
-        if config is not None and params:
-            raise ConfigError(f"{type(self).__name__}: pass either a config or keyword parameters, not both")
-        if config is None:
-            config = validate_component_params(type(self), params, type(self).__name__)
-        elif not isinstance(config, self.Config):
-            raise ConfigError(
-                f"{type(self).__name__} expects a {self.Config.__name__}, got {type(config).__name__}"
-            )
-        self.config = config
-
-    def __repr__(self) -> str:
-        fields = ", ".join(f"{k}={v!r}" for k, v in self.config.model_dump().items())
-        return f"{type(self).__name__}({fields})"
 
 
 # ---------------------------------------------------------------- data types
@@ -309,6 +282,16 @@ class JacobianEstimator(Component):
     def initialize(self, q: np.ndarray, s: np.ndarray, J: np.ndarray) -> None:
         """Seed with ``J (M, n)`` measured by exploratory motions at ``(q, s)``."""
 
+    def add_reference_samples(self, q: np.ndarray, s: np.ndarray) -> None:
+        """Samples ``q (K, n)`` rad, ``s (K, M)`` measured at teaching about the goal (averaged frames).
+
+        Called once per run, after :meth:`reset` and :meth:`set_noise`, with
+        the exploratory samples taken about the desired configuration, in the
+        loop's feature coordinates. An estimator that fits a neighbourhood of
+        samples keeps them for every fit within reach and never evicts them;
+        the default ignores them.
+        """
+
 
 class ControlLaw(Component):
     """Computes a joint velocity from the feature error and Jacobians."""
@@ -335,7 +318,9 @@ class ControlLaw(Component):
         """Start a run."""
 
 
-#: registry kind -> interface
+# Kept only while servo/loop.py and testing.py still import it: the table of kinds,
+# uvservo.kinds.KINDS, is where each kind's interface is declared (``{k.kind: k.interface
+# for k in KINDS}``). Remove once nothing imports it.
 INTERFACES: dict[str, type[Component]] = {
     "robots": Robot,
     "cameras": Camera,

@@ -1,7 +1,10 @@
 """The six component kinds, declared once.
 
 Every other module that needs a kind's registry key, entry-point group,
-pipeline config table, human label or interface reads it from :data:`KINDS`.
+pipeline config table (which is also its role in the servo loop and the
+pipeline: ``Pipeline.estimator``), human label or interface reads it from
+:data:`KINDS`: the registry's groups, the tables of ``PipelineConfig``, the
+roles of the loop and the conformance kit's checks all derive from it.
 :func:`kind_of` accepts every spelling a user may type::
 
     kind_of("jacobian_estimators")   # registry key
@@ -16,10 +19,11 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass
 
+from uvservo.component import Component
 from uvservo.errors import UnknownComponentError
-from uvservo.interfaces import INTERFACES, Component
+from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
 
-__all__ = ["Kind", "KINDS", "TABLES", "ENTRY_POINT_PREFIX", "kind_of"]
+__all__ = ["Kind", "KINDS", "TABLES", "ROLES", "BY_KIND", "ENTRY_POINT_PREFIX", "kind_of"]
 
 ENTRY_POINT_PREFIX = "uvservo."
 
@@ -35,7 +39,9 @@ class Kind:
     group : str
         Entry-point group: ``"uvservo.jacobian_estimators"``.
     table : str
-        Table of a pipeline config: ``"estimator"``.
+        Table of a pipeline config: ``"estimator"``; also the component's
+        role, the name it goes by in ``Pipeline``, ``Servo`` and records
+        (``pipeline.estimator``, ``record.config["estimator"]``).
     label : str
         Name in messages: ``"jacobian estimator"``.
     interface : type
@@ -49,27 +55,38 @@ class Kind:
     interface: type[Component]
 
     @property
+    def role(self) -> str:
+        """``"estimator"``: the component's name in ``Pipeline``, ``Servo`` and records (its config table)."""
+        return self.table
+
+    @property
     def singular(self) -> str:
         """``"jacobian_estimator"``."""
         return self.label.replace(" ", "_")
 
 
-def _kind(key: str, table: str, label: str) -> Kind:
-    return Kind(key, ENTRY_POINT_PREFIX + key, table, label, INTERFACES[key])
+def _kind(key: str, table: str, label: str, interface: type[Component]) -> Kind:
+    return Kind(key, ENTRY_POINT_PREFIX + key, table, label, interface)
 
 
 #: every kind, in pipeline order
 KINDS: tuple[Kind, ...] = (
-    _kind("robots", "robot", "robot"),
-    _kind("cameras", "camera", "camera"),
-    _kind("feature_extractors", "extractor", "feature extractor"),
-    _kind("projective_features", "feature", "projective feature"),
-    _kind("jacobian_estimators", "estimator", "jacobian estimator"),
-    _kind("control_laws", "control", "control law"),
+    _kind("robots", "robot", "robot", Robot),
+    _kind("cameras", "camera", "camera", Camera),
+    _kind("feature_extractors", "extractor", "feature extractor", FeatureExtractor),
+    _kind("projective_features", "feature", "projective feature", ProjectiveFeature),
+    _kind("jacobian_estimators", "estimator", "jacobian estimator", JacobianEstimator),
+    _kind("control_laws", "control", "control law", ControlLaw),
 )
 
 #: pipeline config table -> kind
 TABLES: dict[str, Kind] = {k.table: k for k in KINDS}
+
+#: role in the loop and the pipeline (``"estimator"``) -> the interface its component implements
+ROLES: dict[str, type[Component]] = {k.role: k.interface for k in KINDS}
+
+#: registry key (``"jacobian_estimators"``) -> kind
+BY_KIND: dict[str, Kind] = {k.kind: k for k in KINDS}
 
 
 def _normal(spelling: str) -> str:

@@ -10,7 +10,14 @@ it is asked for, and is then checked:
   interface's shape: a property stays a property, and a method takes the
   interface's arguments by the same names in the same places (further
   arguments need defaults);
-- its ``Config`` is a frozen pydantic model with ``extra="forbid"``.
+- its ``Config`` is a frozen pydantic model with ``extra="forbid"``;
+- its ``required_resources`` is a tuple of names, and a class that declares
+  any takes them as the keyword ``resources`` of its constructor.
+
+Components get two things when built: their validated config and, when they
+declare ``required_resources``, the runtime objects that are not config (a
+driver, a device handle) as ``make(kind, name, resources={...})``. A
+component releases them in ``close()``.
 
 A name registered by two distributions fails when that name is loaded; the
 other names still load.
@@ -26,17 +33,19 @@ import functools
 import importlib.metadata as md
 import inspect
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
-from uvservo.config import ComponentConfig, check_config_model, validate_component_params
+from uvservo.component import (
+    Component,
+    ComponentConfig,
+    check_config_model,
+    check_resources,
+    validate_component_params,
+)
 from uvservo.errors import RegistryError, UnknownComponentError
-from uvservo.interfaces import Component
-from uvservo.kinds import ENTRY_POINT_PREFIX
-from uvservo.kinds import KINDS as _KINDS
-from uvservo.kinds import Kind, kind_of
+from uvservo.kinds import ENTRY_POINT_PREFIX, KINDS, Kind, kind_of
 
 __all__ = [
-    "KINDS",
     "ENTRY_POINT_PREFIX",
     "ComponentEntry",
     "Registry",
@@ -46,10 +55,6 @@ __all__ = [
     "list_components",
     "load",
 ]
-
-#: the registry keys of the kinds, in pipeline order (see uvservo.kinds.KINDS)
-KINDS: tuple[str, ...] = tuple(k.kind for k in _KINDS)
-
 
 @dataclass(frozen=True)
 class ComponentEntry:
@@ -120,6 +125,29 @@ def check_component_class(kind: str | Kind, obj: Any, where: str) -> None:
     if problems:
         raise RegistryError(f"The {k.label} {where} does not match its interface:\n  " + "\n  ".join(problems))
     check_config_model(getattr(obj, "Config", None), f"The {k.label} {where}")
+    _check_resource_declaration(obj, f"The {k.label} {where}")
+
+
+def _check_resource_declaration(cls: type, where: str) -> None:
+    """A class's ``required_resources``: a tuple of names, taken by its constructor as ``resources``."""
+    required = getattr(cls, "required_resources", ())
+    if not (isinstance(required, tuple) and all(isinstance(r, str) and r for r in required)):
+        raise RegistryError(
+            f"{where}: required_resources must be a tuple of resource names such as ('driver',), got {required!r}"
+        )
+    if not required:
+        return
+    sig = _signature(cls.__init__)
+    if sig is None:
+        return
+    params = sig.parameters.values()
+    if not any(p.kind is _P.VAR_KEYWORD for p in params) and not any(
+        p.name == "resources" and p.kind is not _P.POSITIONAL_ONLY for p in params
+    ):
+        raise RegistryError(
+            f"{where} declares required_resources {required}, but its __init__{sig} takes no keyword "
+            f"'resources': add 'resources' (a dict of them by name) and pass it on to Component.__init__"
+        )
 
 
 _PROPERTIES = (property, functools.cached_property)
@@ -314,14 +342,14 @@ class Registry:
     def __init__(self, entry_points: Callable[[str], Iterable[Any]] | None = None):
         self._source = entry_points or _entry_points_of
         self._entries: dict[str, dict[str, list[ComponentEntry]]] | None = None
-        self._extra: dict[str, dict[str, ComponentEntry]] = {k: {} for k in KINDS}
+        self._extra: dict[str, dict[str, ComponentEntry]] = {k.kind: {} for k in KINDS}
         self._classes: dict[tuple[str, str], type[Component]] = {}
 
     # -- discovery (imports nothing)
     def _scan(self) -> dict[str, dict[str, list[ComponentEntry]]]:
         if self._entries is None:
             entries: dict[str, dict[str, list[ComponentEntry]]] = {}
-            for k in _KINDS:
+            for k in KINDS:
                 found: dict[str, list[ComponentEntry]] = {}
                 for ep in self._source(k.group):
                     same = found.setdefault(ep.name, [])
@@ -396,17 +424,42 @@ class Registry:
             self._classes[key] = same[0].load()
         return self._classes[key]
 
-    def make(self, kind: str, name: str, /, **params) -> Component:
+    def make(self, kind: str, name: str, /, *, resources: Mapping[str, Any] | None = None, **params) -> Component:
         """Build a validated component: ``make("jacobian_estimators", "broyden", alpha=0.5)``.
+
+        Parameters
+        ----------
+        kind, name : str
+            The kind (any spelling :func:`uvservo.kinds.kind_of` accepts) and
+            the registered name.
+        resources : dict, optional
+            Runtime objects that are not config, by name (a driver, a device
+            handle), for a component whose class declares
+            ``required_resources``; passed to its constructor as the keyword
+            ``resources``. A component that declares none is built from its
+            config alone, and refuses resources.
+        **params
+            The component's config fields.
 
         Raises
         ------
         ConfigError
             A parameter is unknown or invalid, or the component takes none.
+        RegistryError
+            A required resource is missing (the message names it, the
+            component and how to pass it), or resources are given to a
+            component that takes none.
         """
         k = kind_of(kind)
         cls = self.load(k, name)
-        return cls(validate_component_params(cls, params, f"{k.label} '{name}'"))
+        where = f"{k.label} '{name}'"
+        config = validate_component_params(cls, params, where)
+        given = check_resources(
+            cls, resources, where, f"make({k.kind!r}, {name!r}, resources={{'<name>': <object>, ...}})"
+        )
+        if given is None:
+            return cls(config)
+        return cls(config, resources=given)
 
     def name_of(self, kind: str, cls: type) -> str | None:
         """The name ``cls`` is registered under for ``kind``, or None; imports nothing."""
@@ -431,14 +484,17 @@ def default_registry() -> Registry:
     return _default
 
 
-def make(kind: str, name: str, /, **params) -> Component:
+def make(kind: str, name: str, /, *, resources: Mapping[str, Any] | None = None, **params) -> Component:
     """Build component ``name`` of ``kind`` with validated ``params``.
 
-    ``kind`` is any spelling :func:`uvservo.kinds.kind_of` accepts: a key of
-    :data:`KINDS`, its singular (``"robot"``, ``"jacobian_estimator"``), its
-    config table (``"estimator"``) or label (``"jacobian estimator"``).
+    ``kind`` is any spelling :func:`uvservo.kinds.kind_of` accepts: a registry
+    key of :data:`uvservo.kinds.KINDS` (``"robots"``), its singular
+    (``"robot"``, ``"jacobian_estimator"``), its config table
+    (``"estimator"``) or label (``"jacobian estimator"``). ``resources``
+    holds the runtime objects a component declares in its
+    ``required_resources`` (see :meth:`Registry.make`).
     """
-    return default_registry().make(kind, name, **params)
+    return default_registry().make(kind, name, resources=resources, **params)
 
 
 def load(kind: str, name: str) -> type[Component]:
@@ -449,4 +505,4 @@ def load(kind: str, name: str) -> type[Component]:
 def list_components() -> dict[str, list[ComponentEntry]]:
     """Every registered component by kind key; imports nothing."""
     reg = default_registry()
-    return {kind: reg.entries(kind) for kind in KINDS}
+    return {k.kind: reg.entries(k.kind) for k in KINDS}

@@ -20,12 +20,15 @@ The functions check their inputs, except the ``*_unchecked`` ones
 ``broyden_update_unchecked``): the
 fast path for callers that check their samples once, as the estimator
 components do, and fit at every servo step.
+
+Nothing here imports pydantic or the config layer: thresholds are plain
+arguments (the estimators' pydantic config of them is
+:class:`uvservo.config.HealthConfig`).
 """
 
 from uvservo.estimation.broyden import broyden_update, broyden_update_unchecked
 from uvservo.estimation.exploratory import exploratory_jacobian, jacobian_error
 from uvservo.estimation.health import (
-    HealthConfig,
     JacobianHealth,
     jacobian_rank,
     jacobian_validity,
@@ -72,9 +75,17 @@ __all__ = [
     "kalman_measurement_matrix",
     "kalman_jacobian_update",
     "SampleMemory",
-    "HealthConfig",
     "JacobianHealth",
     "relative_prediction_error",
     "jacobian_rank",
     "jacobian_validity",
 ]
+
+
+def __getattr__(name: str):
+    # Transitional, as uvservo.estimation.health.HealthConfig: use uvservo.config.HealthConfig
+    if name == "HealthConfig":
+        from uvservo.config.models import HealthConfig
+
+        return HealthConfig
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

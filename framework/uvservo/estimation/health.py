@@ -13,6 +13,9 @@ threshold for ``patience`` consecutive samples, when the conditioning stays
 above a bound as long, or when an estimate is invalid; an invalid estimate
 is replaced by the last good one (rollback). A request stays up until the
 estimator is re-initialised with :meth:`JacobianHealth.start`.
+
+The thresholds are plain arguments; the pydantic fields an estimator's
+config holds them in are :class:`uvservo.config.HealthConfig`.
 """
 
 from __future__ import annotations
@@ -20,43 +23,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydantic import Field
 from scipy.linalg import blas, lapack
 
-from uvservo.config import ComponentConfig
-
 __all__ = [
-    "HealthConfig",
     "JacobianHealth",
     "relative_prediction_error",
     "jacobian_rank",
     "jacobian_validity",
 ]
-
-
-class HealthConfig(ComponentConfig):
-    """Health thresholds shared by every Jacobian estimator's config."""
-
-    health_max_relative_error: float | None = Field(
-        0.5,
-        gt=0,
-        description="re-explore when ||ds - J dq|| / ||ds|| of new samples exceeds this "
-        "for health_patience consecutive samples; None disables the check",
-    )
-    health_patience: int = Field(
-        3, ge=1, description="consecutive failing samples that trigger re-exploration"
-    )
-    health_min_feature_step: float = Field(
-        1e-9,
-        ge=0,
-        description="samples with ||ds|| at or below this (feature units) are too small to judge a prediction",
-    )
-    health_max_condition: float | None = Field(
-        None,
-        gt=1,
-        description="re-explore when the condition number of the samples behind the estimate "
-        "stays above this for health_patience samples; None disables the check",
-    )
 
 
 def relative_prediction_error(J: np.ndarray, dq: np.ndarray, ds: np.ndarray) -> float:
@@ -186,8 +160,13 @@ class JacobianHealth:
         self.reset()
 
     @classmethod
-    def from_config(cls, config: HealthConfig) -> "JacobianHealth":
-        """Build from the ``health_*`` fields of an estimator config."""
+    def from_config(cls, config) -> "JacobianHealth":
+        """Build from the ``health_*`` fields of an estimator config.
+
+        ``config`` is any object with the attributes ``health_max_relative_error``,
+        ``health_patience``, ``health_min_feature_step`` and ``health_max_condition``,
+        such as a :class:`uvservo.config.HealthConfig`.
+        """
         return cls(
             max_relative_error=config.health_max_relative_error,
             patience=config.health_patience,
@@ -246,6 +225,11 @@ class JacobianHealth:
         if self.reason is None:
             self.reason = reason
 
+    def _after_failure(self, streak: int, what: str, value: float, bound: float) -> None:
+        """Raise a request once ``streak`` consecutive samples have failed a check (``value > bound``)."""
+        if streak >= self.patience:
+            self._raise(f"{what} {value:.3g} > {bound:g} for {streak} consecutive samples")
+
     def observe(self, J: np.ndarray, dq: np.ndarray, ds: np.ndarray) -> float | None:
         """Judge how ``J (M, n)`` predicted a new sample ``(dq (n,), ds (M,))``.
 
@@ -269,11 +253,7 @@ class JacobianHealth:
             return err
         if err > self.max_relative_error:
             self.error_streak += 1
-            if self.error_streak >= self.patience:
-                self._raise(
-                    f"relative prediction error {err:.3g} > {self.max_relative_error:g} "
-                    f"for {self.error_streak} consecutive samples"
-                )
+            self._after_failure(self.error_streak, "relative prediction error", err, self.max_relative_error)
         else:
             self.error_streak = 0
         return err
@@ -285,11 +265,7 @@ class JacobianHealth:
             return
         if not condition <= self.max_condition:
             self.condition_streak += 1
-            if self.condition_streak >= self.patience:
-                self._raise(
-                    f"sample condition number {condition:.3g} > {self.max_condition:g} "
-                    f"for {self.condition_streak} consecutive samples"
-                )
+            self._after_failure(self.condition_streak, "sample condition number", condition, self.max_condition)
         else:
             self.condition_streak = 0
 
@@ -308,3 +284,13 @@ class JacobianHealth:
         if self.error_streak == 0:
             self.last_good = J.copy() if type(J) is np.ndarray and J.dtype == np.float64 else np.array(J, dtype=float)
         return J
+
+
+def __getattr__(name: str):
+    # Transitional: HealthConfig is a pydantic model and lives in the config layer
+    # (uvservo.config.HealthConfig); this lookup is kept only until its last importer imports it from there.
+    if name == "HealthConfig":
+        from uvservo.config.models import HealthConfig
+
+        return HealthConfig
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -46,7 +46,6 @@ __all__ = [
     "GoalSamples",
     "goal_in_view",
     "sample_goals",
-    "random_goals",
 ]
 
 #: ``(3, 2)`` lower/upper bound of the goal translation per axis, metres:
@@ -212,20 +211,11 @@ def sample_goals(
     )
 
 
-def random_goals(n: int, seed: int, **kwargs) -> list:
-    """``n`` goals as ``uvservo.ScenarioConfig`` (keyword arguments as :func:`sample_goals`)."""
-    from uvservo.config import ScenarioConfig
+def __getattr__(name: str):
+    # Transitional: random_goals builds ScenarioConfigs, so it lives in the config layer
+    # (uvservo.config.random_goals); this lookup is kept only until its last caller imports it from there.
+    if name == "random_goals":
+        from uvservo.config.goals import random_goals
 
-    samples = sample_goals(n, seed, **kwargs)
-    points_m = kwargs.get("points_m")
-    points = None if points_m is None else tuple(tuple(float(v) for v in p) for p in np.asarray(points_m, float))
-    return [
-        ScenarioConfig(
-            rotation_deg=tuple(float(v) for v in r),
-            translation_m=tuple(float(v) for v in t),
-            pivot=samples.pivot,
-            points_m=points,
-        )
-        for r, t in zip(samples.rotation_deg, samples.translation_m)
-    ]
-
+        return random_goals
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

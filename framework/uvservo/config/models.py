@@ -1,0 +1,279 @@
+"""The config models: ``[scenario]``, ``[run]``, the component tables and the whole pipeline file.
+
+The rules every model here follows are those of
+:class:`uvservo.component.ComponentConfig` (see :mod:`uvservo.config`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
+
+from uvservo.component import MODEL_CONFIG, ComponentConfig, check_value
+from uvservo.kinds import KINDS
+
+__all__ = [
+    "ScenarioConfig",
+    "RunConfig",
+    "ComponentSpec",
+    "PipelineConfig",
+    "HealthConfig",
+    "DT_S_RANGE",
+    "JOINT_STEP_RAD_RANGE",
+    "MAX_ITERATIONS",
+]
+
+
+#: bounds of ``run.dt_s``, seconds: a period of 1 us to an hour
+DT_S_RANGE = (1e-6, 3600.0)
+#: bounds of the joint displacements the loop makes on its own (exploration, dithering, teaching baseline), rad
+JOINT_STEP_RAD_RANGE = (1e-9, 1.0)
+#: the most steps a run may take
+MAX_ITERATIONS = 100_000_000
+
+
+class _Model(BaseModel):
+    """A model under the rules of every config: frozen, unknown keys forbidden, finite numbers, strict booleans."""
+
+    model_config = MODEL_CONFIG
+
+    _check_value = field_validator("*", mode="before")(classmethod(check_value))
+
+
+def _count_set_by_noise(description: str) -> Any:
+    """A count >= 1 whose default (None) the image noise measured at teaching decides."""
+    return Field(None, ge=1, description=description)
+
+
+def _joint_step(default: float | None, description: str) -> Any:
+    """A joint displacement the loop makes on its own, rad, bounded by :data:`JOINT_STEP_RAD_RANGE`."""
+    low, high = JOINT_STEP_RAD_RANGE
+    return Field(default, ge=low, le=high, description=f"{description}; in [{low:g}, {high:g}] rad")
+
+
+class ScenarioConfig(_Model):
+    """Where the target is and where the camera must go.
+
+    The desired camera pose is given in the initial camera frame: rotate by
+    ``rotation_deg`` (scipy ``'xyz'`` Euler angles, degrees) about the camera
+    centre (``pivot = "camera"``) or about the target centroid
+    (``pivot = "target"``), then translate by ``translation_m`` (expressed in
+    the initial camera frame; +z points toward the target).
+    """
+
+    rotation_deg: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0),
+        description="rotation of the desired camera from the initial one: scipy 'xyz' Euler angles (extrinsic, about "
+        "the initial camera's x, then y, then z axis), degrees, each in [-180, 180] (rejected beyond, not "
+        "normalised)",
+    )
+    translation_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0),
+        description="translation of the desired camera centre, in the initial camera frame (x right, y down, z along "
+        "the optical axis toward the target), metres; applied after the rotation",
+    )
+    pivot: Literal["camera", "target"] = Field(
+        "camera",
+        description="centre of the rotation: the initial camera centre, or the centroid of the target points",
+    )
+    points_m: tuple[tuple[float, float, float], ...] | None = Field(
+        default=None,
+        description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set",
+    )
+
+    @field_validator("rotation_deg")
+    @classmethod
+    def _check_rotation(cls, value):
+        outside = next((a for a in value if not -180.0 <= a <= 180.0), None)
+        if outside is not None:
+            raise ValueError(f"every angle must lie in [-180, 180] degrees; got {outside!r}")
+        return value
+
+    @field_validator("points_m")
+    @classmethod
+    def _check_points(cls, value):
+        if value is None:
+            return value
+        pts = np.asarray(value, dtype=float)
+        if pts.ndim != 2 or pts.shape[0] < 4:
+            raise ValueError(f"expected at least 4 points of shape (N, 3), got shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("points must be finite")
+        if np.any(pts[:, 2] <= 0):
+            raise ValueError("every point must lie in front of the initial camera (z > 0)")
+        return value
+
+
+class RunConfig(_Model):
+    """How the servo loop runs and when it stops."""
+
+    max_iterations: int = Field(
+        1000, gt=0, le=MAX_ITERATIONS, description=f"steps of the loop at most (1 to {MAX_ITERATIONS:,})"
+    )
+    seed: int = Field(0, ge=0, description="seed of every random draw of the run (noise, outliers, samples)")
+    dt_s: float = Field(
+        1.0,
+        ge=DT_S_RANGE[0],
+        le=DT_S_RANGE[1],
+        description=f"control period, seconds, in [{DT_S_RANGE[0]:g}, {DT_S_RANGE[1]:g}]: every command is a velocity "
+        "over it, so a period near zero would scale commands without bound",
+    )
+    tolerance_px: float | None = Field(
+        None,
+        gt=0,
+        le=1e4,
+        description="converged when every point of the mean of the last settle_steps views is within this of its "
+        "goal; default: 0.01 px without image noise, else from the noise measured at teaching",
+    )
+    settle_steps: int | None = _count_set_by_noise(
+        "views averaged by the convergence test; default: 1 without image noise, else 10"
+    )
+    noise_frames: int = Field(
+        10,
+        ge=0,
+        description="frames taken standing still at the start to measure the image noise (0: assume none); the "
+        "measured noise sets every setting below left at its default",
+    )
+    noise_dither_pairs: int = Field(
+        10,
+        ge=0,
+        description="pairs of opposite small joint displacements at the start whose views measure the image errors "
+        "that depend on the pose and that still frames do not show (rendering, pixel quantization); 0: none",
+    )
+    noise_dither_rad: float = _joint_step(
+        0.002, "displacement of every joint in each dithered view, rad (a pixel or two of image motion)"
+    )
+    diverge_factor: float = Field(
+        50.0, gt=1, le=1e12, description="diverged when the feature error exceeds this times its initial value"
+    )
+    exploration_step_rad: float | None = _joint_step(
+        None,
+        "joint displacement of each orthogonal exploratory motion, rad (the Jacobian is a feature change divided by "
+        "it); default: 1e-3 rad (the paper's small motion) without image noise, else 0.1 rad per px of noise, at "
+        "most 0.05 rad",
+    )
+    exploration: Literal["central", "forward"] = Field(
+        "central", description="finite differences of the exploratory motions: forward (eq. 8) or central"
+    )
+    exploration_frames: int | None = _count_set_by_noise(
+        "frames averaged at every exploratory pose (pixel noise falls as 1/sqrt(frames)); default: 1 without image "
+        "noise, else 10"
+    )
+    teach_frames: int | None = _count_set_by_noise(
+        "frames averaged (robustly) for each teaching view (initial, desired, auxiliary), standing still; default: 1 "
+        "without image noise, else enough to bring the noise of the average to 0.035 px (at most 1000)"
+    )
+    teach_baseline_rad: float = Field(
+        0.05,
+        ge=0,
+        le=JOINT_STEP_RAD_RANGE[1],
+        description="joint displacement of the auxiliary teaching views about the desired configuration (0: none)",
+    )
+    max_explorations: int | None = Field(
+        None,
+        ge=1,
+        description="exploration episodes a run may spend in the loop, the first one included; later requests "
+        "of the estimator are declined (and counted); none: no cap",
+    )
+    explore_on_stall_steps: int | None = Field(
+        40,
+        ge=1,
+        description="re-measure the Jacobian by exploratory motions when the feature error has not fallen 5 % "
+        "below its best for this many steps (a stall: the estimate no longer points the way); 'none': never",
+    )
+    explore_on_error_growth: bool = Field(
+        False, description="re-measure the Jacobian by exploratory motions whenever the feature error grows"
+    )
+    goal_jacobian_px: float | None = Field(
+        10.0,
+        gt=0,
+        description="with image noise that changes between frames, within this image error of the final goal the "
+        "law's Jacobian is blended linearly towards J_desired (measured at the goal at teaching, from averaged "
+        "frames), entirely at the tolerance: near the goal the steps are small and the online estimate's samples "
+        "mostly noise; 'none': never",
+    )
+    whiten_features: bool = Field(
+        True,
+        description="with image noise, the loop works in feature coordinates whitened by the feature noise "
+        "covariance measured at teaching: the Moore-Penrose law on them is the minimum-variance law",
+    )
+    path: Literal["none", "image-spiral"] = Field(
+        "none",
+        description=(
+            "'none': servo straight to s_desired (the paper's law); 'image-spiral': servo through "
+            "intermediate goals, the features of virtual views in which every point spirals from its "
+            "initial to its desired position about the fixed point of the views' 2D similarity"
+        ),
+    )
+    path_step_px: float = Field(10.0, gt=0, description="largest image motion of any point between intermediate goals")
+    path_gate_px: float = Field(
+        20.0, gt=0, description="the next intermediate goal is set once every point is this close to the current one"
+    )
+    record_jacobian: bool = Field(False, description="keep the Jacobian used at every step in the record (J)")
+    record_reference_jacobian: bool = Field(
+        False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
+    )
+    progress: bool = Field(True, description="show progress on a terminal")
+
+
+class ComponentSpec(BaseModel):
+    """One component table: ``name`` plus the component's own parameters."""
+
+    model_config = ConfigDict(frozen=True, extra="allow")
+
+    name: str
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class _PipelineFields(_Model):
+    """A whole pipeline: one table per component (named for its kind's ``table`` in :data:`uvservo.kinds.KINDS`,
+    in that order), then ``[scenario]`` and ``[run]``.
+
+    Each component table is a :class:`ComponentSpec`: ``name`` plus the
+    component's own parameters, validated when the component is built.
+    """
+
+
+#: built from the table of kinds, so that a kind added there is a table here
+PipelineConfig: type[_PipelineFields] = create_model(
+    "PipelineConfig",
+    __base__=_PipelineFields,
+    __module__=__name__,
+    __doc__=_PipelineFields.__doc__,
+    **{k.table: (ComponentSpec, ...) for k in KINDS},
+    scenario=(ScenarioConfig, ScenarioConfig()),
+    run=(RunConfig, RunConfig()),
+)
+assert tuple(PipelineConfig.model_fields)[: len(KINDS)] == tuple(k.table for k in KINDS)
+
+
+class HealthConfig(ComponentConfig):
+    """Health thresholds shared by every Jacobian estimator's config.
+
+    The estimator passes them to :class:`uvservo.estimation.JacobianHealth`
+    (``JacobianHealth.from_config(config)`` reads these four fields).
+    """
+
+    health_max_relative_error: float | None = Field(
+        0.5,
+        gt=0,
+        description="re-explore when ||ds - J dq|| / ||ds|| of new samples exceeds this "
+        "for health_patience consecutive samples; None disables the check",
+    )
+    health_patience: int = Field(3, ge=1, description="consecutive failing samples that trigger re-exploration")
+    health_min_feature_step: float = Field(
+        1e-9,
+        ge=0,
+        description="samples with ||ds|| at or below this (feature units) are too small to judge a prediction",
+    )
+    health_max_condition: float | None = Field(
+        None,
+        gt=1,
+        description="re-explore when the condition number of the samples behind the estimate "
+        "stays above this for health_patience samples; None disables the check",
+    )
