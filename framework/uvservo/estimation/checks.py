@@ -15,7 +15,15 @@ import numpy as np
 from uvservo.errors import SingularJacobianError
 from uvservo.math.checks import as_matrix
 
-__all__ = ["as_vector", "as_matrix", "as_sample_rows", "check_sizes", "check_seed_jacobian"]
+__all__ = [
+    "as_vector",
+    "as_matrix",
+    "as_sample_rows",
+    "as_fit_inputs",
+    "as_update_inputs",
+    "check_sizes",
+    "check_seed_jacobian",
+]
 
 
 def as_vector(x, size: int, name: str, where: str = "", *, finite: bool = True) -> np.ndarray:
@@ -44,6 +52,26 @@ def as_sample_rows(dq, ds, where: str = "") -> tuple[np.ndarray, np.ndarray]:
     if not (np.isfinite(dq).all() and np.isfinite(ds).all()):
         raise ValueError(f"{prefix}dq and ds must be finite")
     return dq, ds
+
+
+def as_fit_inputs(dq, ds, J_prior, regularization, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``(dq (K, n), ds (K, M), J0 (M, n), mu)`` of a regularised fit: checked samples, the prior (zeros when
+    None) and its weight ``mu >= 0``, finite."""
+    dq, ds = as_sample_rows(dq, ds, where)
+    shape = (ds.shape[1], dq.shape[1])
+    J0 = np.zeros(shape) if J_prior is None else as_matrix(J_prior, shape, "J_prior", where)
+    if not (regularization >= 0 and np.isfinite(regularization)):
+        raise ValueError(f"{where}: regularization must be finite and >= 0, got {regularization}")
+    return dq, ds, J0, float(regularization)
+
+
+def as_update_inputs(J, P, dq, ds, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(J (M, n), P (n, n), dq (n,), ds (M,))`` of a recursive update step, checked."""
+    J = np.asarray(J, dtype=float)
+    if J.ndim != 2:
+        raise ValueError(f"{where}: J must have shape (M, n), got {J.shape}")
+    M, n = J.shape
+    return J, as_matrix(P, (n, n), "P", where), as_vector(dq, n, "dq", where), as_vector(ds, M, "ds", where)
 
 
 def check_sizes(where: str, n_joints, n_features) -> tuple[int, int]:

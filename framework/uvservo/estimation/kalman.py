@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvservo.estimation.checks import as_matrix, as_vector
+from uvservo.estimation.checks import as_update_inputs
 
 __all__ = ["kalman_measurement_matrix", "kalman_jacobian_update"]
 
@@ -67,13 +67,8 @@ def kalman_jacobian_update(
     J : (M, n) array
     P : (n, n) array
     """
-    J = np.asarray(J, dtype=float)
-    if J.ndim != 2:
-        raise ValueError(f"kalman_jacobian_update: J must have shape (M, n), got {J.shape}")
+    J, P, dq, ds = as_update_inputs(J, P, dq, ds, "kalman_jacobian_update")
     M, n = J.shape
-    P = as_matrix(P, (n, n), "P", "kalman_jacobian_update")
-    dq = as_vector(dq, n, "dq", "kalman_jacobian_update")
-    ds = as_vector(ds, M, "ds", "kalman_jacobian_update")
     if not process_variance >= 0:
         raise ValueError(f"kalman_jacobian_update: process_variance must be >= 0, got {process_variance}")
     if not measurement_variance > 0:

@@ -31,7 +31,7 @@ import math
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from uvservo.estimation.checks import as_matrix, as_sample_rows, as_vector
+from uvservo.estimation.checks import as_fit_inputs, as_matrix, as_sample_rows, as_vector
 
 __all__ = ["LstsqDiagnostics", "neighbourhood_differences", "solve_jacobian_lstsq", "solve_jacobian_lstsq_unchecked"]
 
@@ -152,16 +152,11 @@ def solve_jacobian_lstsq(
     J : (M, n) array
     diagnostics : LstsqDiagnostics
     """
-    dq, ds = as_sample_rows(dq, ds, "solve_jacobian_lstsq")
-    K, n = dq.shape
-    M = ds.shape[1]
-    w = None if weights is None else as_vector(weights, K, "weights", "solve_jacobian_lstsq")
+    dq, ds, J0, mu = as_fit_inputs(dq, ds, J_prior, regularization, "solve_jacobian_lstsq")
+    w = None if weights is None else as_vector(weights, dq.shape[0], "weights", "solve_jacobian_lstsq")
     if w is not None and np.any(w < 0):
         raise ValueError("solve_jacobian_lstsq: weights must be nonnegative")
-    J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_lstsq")
-    if not (regularization >= 0 and np.isfinite(regularization)):
-        raise ValueError(f"solve_jacobian_lstsq: regularization must be finite and >= 0, got {regularization}")
-    return solve_jacobian_lstsq_unchecked(dq, ds, w, J0, float(regularization), bool(fit_offset), float(rcond))
+    return solve_jacobian_lstsq_unchecked(dq, ds, w, J0, mu, bool(fit_offset), float(rcond))
 
 
 # ---------------------------------------------------------------- unchecked kernels

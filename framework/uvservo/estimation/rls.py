@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uvservo.estimation.checks import as_matrix, as_vector
+from uvservo.estimation.checks import as_update_inputs
 
 __all__ = ["rls_update"]
 
@@ -55,13 +55,8 @@ def rls_update(
     P : (n, n) array
         New arrays; the inputs are not modified.
     """
-    J = np.asarray(J, dtype=float)
-    if J.ndim != 2:
-        raise ValueError(f"rls_update: J must have shape (M, n), got {J.shape}")
+    J, P, dq, ds = as_update_inputs(J, P, dq, ds, "rls_update")
     M, n = J.shape
-    P = as_matrix(P, (n, n), "P", "rls_update")
-    dq = as_vector(dq, n, "dq", "rls_update")
-    ds = as_vector(ds, M, "ds", "rls_update")
     if not 0.0 < forgetting <= 1.0:
         raise ValueError(f"rls_update: forgetting must be in (0, 1], got {forgetting}")
     if float(dq @ dq) <= min_step * min_step:

@@ -22,7 +22,7 @@ from typing import Literal
 
 import numpy as np
 
-from uvservo.estimation.checks import as_matrix, as_sample_rows
+from uvservo.estimation.checks import as_fit_inputs, as_matrix, as_sample_rows
 from uvservo.estimation.least_squares import (
     LstsqDiagnostics,
     _diagnostics,
@@ -197,9 +197,8 @@ def solve_jacobian_irls(
     J : (M, n) array
     diagnostics : RobustDiagnostics
     """
-    dq, ds = as_sample_rows(dq, ds, "solve_jacobian_irls")
-    K, n = dq.shape
-    M = ds.shape[1]
+    dq, ds, J0, mu = as_fit_inputs(dq, ds, J_prior, regularization, "solve_jacobian_irls")
+    M, n = J0.shape
     if loss not in _WEIGHTS:
         raise ValueError(f"solve_jacobian_irls: loss must be one of {sorted(_WEIGHTS)}, got {loss!r}")
     if max_iterations < 1:
@@ -208,11 +207,8 @@ def solve_jacobian_irls(
         raise ValueError(f"solve_jacobian_irls: tuning_constant must be > 0, got {tuning_constant}")
     if J_init is not None:
         J_init = as_matrix(J_init, (M, n), "J_init", "solve_jacobian_irls")
-    J0 = np.zeros((M, n)) if J_prior is None else as_matrix(J_prior, (M, n), "J_prior", "solve_jacobian_irls")
-    if not (regularization >= 0 and np.isfinite(regularization)):
-        raise ValueError(f"solve_jacobian_irls: regularization must be finite and >= 0, got {regularization}")
     return solve_jacobian_irls_unchecked(
-        dq, ds, loss, tuning_constant, int(max_iterations), tol, J_init, J0, float(regularization),
+        dq, ds, loss, tuning_constant, int(max_iterations), tol, J_init, J0, mu,
         bool(fit_offset), min_scale, max_scale,
     )
 

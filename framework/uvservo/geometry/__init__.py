@@ -16,6 +16,7 @@ except in the ``*_raw`` kernels (``trifocal_raw``, ``fundamental_raw``,
 check their cameras once and evaluate these at every servo step.
 """
 
+from . import normalization as _normalization
 from ._linalg import camera_centre_raw, fundamental_raw, trifocal_raw
 from .frame import ProjectiveFrame, projective_frame, reprojection_errors
 from .fundamental import (
@@ -53,13 +54,7 @@ __all__ = [
     "ProjectiveFrame",
     "projective_frame",
     "reprojection_errors",
-    # normalization
-    "normalize_tensor",
-    "normalize_fundamental",
-    "normalize_homography",
-    "tensor_to_vector",
-    "vector_to_tensor",
-    "hartley_normalization",
+    *_normalization.__all__,
     # unchecked kernels
     "trifocal_raw",
     "fundamental_raw",

@@ -69,34 +69,12 @@ def normalize_tensor(T, reference=None) -> np.ndarray:
 
 
 def normalize_fundamental(F, reference=None) -> np.ndarray:
-    """Scale a fundamental matrix to unit Frobenius norm with a definite sign.
-
-    Parameters
-    ----------
-    F : (3, 3) array_like
-    reference : (3, 3) array_like, optional
-        Sign rule as in :func:`normalize_tensor`.
-
-    Returns
-    -------
-    (3, 3) ndarray
-    """
+    """The fundamental matrix ``F (3, 3)`` at unit Frobenius norm, its sign fixed as by :func:`normalize_tensor` (``reference (3, 3)``)."""
     return _normalize(F, reference, (3, 3), "fundamental matrix")
 
 
 def normalize_homography(H, reference=None) -> np.ndarray:
-    """Scale a homography to unit Frobenius norm with a definite sign.
-
-    Parameters
-    ----------
-    H : (3, 3) array_like
-    reference : (3, 3) array_like, optional
-        Sign rule as in :func:`normalize_tensor`.
-
-    Returns
-    -------
-    (3, 3) ndarray
-    """
+    """The homography ``H (3, 3)`` at unit Frobenius norm, its sign fixed as by :func:`normalize_tensor` (``reference (3, 3)``)."""
     return _normalize(H, reference, (3, 3), "homography")
 
 

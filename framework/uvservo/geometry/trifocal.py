@@ -102,17 +102,10 @@ def _check_tensor(T, name: str = "T") -> np.ndarray:
 
 
 def trifocal_epipoles(T) -> tuple[np.ndarray, np.ndarray]:
-    """Epipoles of view 1's centre in views 2 and 3 (H&Z Alg. 15.1).
+    """Epipoles ``e2, e3 (3,)`` of view 1's centre in views 2 and 3 of the tensor ``T (3, 3, 3)`` (H&Z Alg. 15.1).
 
-    Parameters
-    ----------
-    T : (3, 3, 3) array_like
-
-    Returns
-    -------
-    e2, e3 : (3,) ndarray
-        Unit homogeneous epipoles ``e'`` (view 2) and ``e''`` (view 3); sign
-        arbitrary but deterministic.
+    Unit homogeneous vectors ``e'`` (view 2) and ``e''`` (view 3); the sign is
+    arbitrary but deterministic.
     """
     return _epipoles(_check_tensor(T))
 
@@ -126,34 +119,20 @@ def _cameras(T: np.ndarray):
 
 
 def cameras_from_trifocal(T) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cameras of a trifocal tensor in the canonical frame (H&Z Alg. 15.1).
+    """Cameras ``P1, P2, P3 (3, 4)`` of the tensor ``T (3, 3, 3)`` in the canonical frame (H&Z Alg. 15.1).
 
-    Parameters
-    ----------
-    T : (3, 3, 3) array_like
-
-    Returns
-    -------
-    P1, P2, P3 : (3, 4) ndarray
-        ``P1 = [I | 0]``, ``P2 = [[T1, T2, T3] e'' | e']``,
-        ``P3 = [(e'' e''^T - I)[T1^T, T2^T, T3^T] e' | e'']``; their tensor is
-        ``T`` up to scale if ``T`` is geometrically valid.
+    ``P1 = [I | 0]``, ``P2 = [[T1, T2, T3] e'' | e']``,
+    ``P3 = [(e'' e''^T - I)[T1^T, T2^T, T3^T] e' | e'']``; their tensor is
+    ``T`` up to scale if ``T`` is geometrically valid.
     """
     P1, P2, P3, _, _ = _cameras(_check_tensor(T))
     return P1, P2, P3
 
 
 def fundamentals_from_trifocal(T) -> tuple[np.ndarray, np.ndarray]:
-    """Fundamental matrices ``F21`` and ``F31`` encoded by a tensor.
+    """Fundamental matrices ``F21, F31 (3, 3)`` encoded by the tensor ``T (3, 3, 3)``.
 
-    Parameters
-    ----------
-    T : (3, 3, 3) array_like
-
-    Returns
-    -------
-    F21, F31 : (3, 3) ndarray
-        Unit-norm; ``x2^T F21 x1 = 0`` and ``x3^T F31 x1 = 0``.
+    Unit-norm; ``x2^T F21 x1 = 0`` and ``x3^T F31 x1 = 0``.
     """
     _, P2, P3, e2, e3 = _cameras(_check_tensor(T))
     F21 = skew(e2) @ P2[:, :3]
