@@ -23,10 +23,13 @@ from PyBullet's joint states) and velocity commands of length n (6 or 7).
 The simulation's side: the true camera pose is PyBullet's link state of the
 camera link (single precision, ~1e-7 m); inverse kinematics for teaching
 starts from PyBullet's ``calculateInverseKinematics`` (null space toward the
-seed) and refines it by damped least squares on PyBullet's own Jacobian
-(``calculateJacobian``), measured on a double-precision forward kinematics of
-the URDF chain, to 1e-9 m and 1e-9 rad; a redundant arm's refinement moves in
-the null space toward the seed, so the goal configuration stays near the start.
+seed) and refines it by damped least squares on the camera link's geometric
+Jacobian (``calculateJacobian``'s, computed from the URDF chain in double
+precision: PyBullet's own is kept per body id and goes stale when the shared
+world reuses the id for another robot), measured on a double-precision forward
+kinematics of the chain, to 1e-9 m and 1e-9 rad; a redundant arm's refinement
+moves in the null space toward the seed, so the goal configuration stays near
+the start.
 """
 
 from __future__ import annotations
@@ -319,6 +322,32 @@ class UrdfArm:
     def camera_pose(self, q: np.ndarray) -> np.ndarray:
         """``(4, 4)`` the camera's pose ``T_world_cam`` at joints ``q (n,)``."""
         return self.ee_pose(q) @ self.T_ee_cam
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``(6, n)`` geometric Jacobian of the camera at ``q (n,)``: linear (m/rad) then angular (rad/rad)
+        velocity, world frame (PyBullet's ``calculateJacobian`` convention), in double precision."""
+        n = int(self.q_index.max()) + 1
+        T = self.T_world_root.copy()
+        axes, origins, prismatic, cols = [], [], [], []
+        for joint, k in zip(self.chain, self.q_index.tolist()):
+            T = T @ joint.T_parent_joint
+            if k >= 0:
+                axes.append(T[:3, :3] @ joint.axis)
+                origins.append(T[:3, 3].copy())
+                prismatic.append(joint.type == "prismatic")
+                cols.append(k)
+                T = T @ joint.motion(float(q[k]))
+            elif joint.movable:
+                T = T @ joint.motion(self.frozen.get(joint.name, 0.0))
+        p_cam = (T @ self.T_ee_cam)[:3, 3]
+        J = np.zeros((6, n))
+        for z, o, slide, k in zip(axes, origins, prismatic, cols):
+            if slide:
+                J[:3, k] = z
+            else:
+                J[:3, k] = np.cross(z, p_cam - o)
+                J[3:, k] = z
+        return J
 
 
 def _chain_to(joints: list[UrdfJoint], links: list[str], ee_link: str, path: Path) -> list[UrdfJoint]:
@@ -810,8 +839,19 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         return self._link_pose(self._ee_link_index)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """``(6, n)`` PyBullet's geometric Jacobian of the camera at ``q (n,)``: linear (m/rad) then angular
-        (rad/rad) velocity, world frame."""
+        """``(6, n)`` the camera's geometric Jacobian at ``q (n,)``: linear (m/rad) then angular (rad/rad)
+        velocity, world frame; that of PyBullet's ``calculateJacobian`` for the camera link, computed in double
+        precision from the URDF chain (:meth:`UrdfArm.jacobian`).
+
+        PyBullet's own is not used: it keeps its model of a body by body id, and the shared world reuses the
+        id when it replaces its robot, so a robot loaded later with as many links gets the earlier one's
+        Jacobian.
+        """
+        return self._arm.jacobian(self._joint_vector(q, "q"))
+
+    def pybullet_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``(6, n)`` PyBullet's ``calculateJacobian`` of the camera link at ``q (n,)`` (see :meth:`jacobian`
+        for when it is stale)."""
         q = self._joint_vector(q, "q")
         order = self._dof_order
         zeros = [0.0] * self._n
@@ -830,7 +870,7 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         """Joints ``(n,)`` radians within the limits that put the camera at ``T_world_cam (4, 4)``.
 
         PyBullet's ``calculateInverseKinematics`` from ``q_seed (n,)`` (null space toward it), refined by
-        damped least squares on PyBullet's Jacobian to :data:`IK_TOLERANCE` in metres and radians of the
+        damped least squares on :meth:`jacobian` to :data:`IK_TOLERANCE` in metres and radians of the
         double-precision forward kinematics; a redundant arm also moves in its null space toward ``q_seed``.
         When that fails, or lands on a configuration far from the seed's, the straight pose path from the
         seed's camera pose is followed in steps. The robot's state is left as it was.
@@ -864,7 +904,9 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         steps = max(1, math.ceil(dist / 0.05), math.ceil(angle / math.radians(10.0)))
         q = q_seed
         for T_k in interpolate_poses(T_seed, T, steps + 1)[1:-1]:
-            q, _ = self._refine(q, T_k, q, tol=1e-6, max_iter=50)
+            q, err = self._refine(q, T_k, q, tol=1e-6, max_iter=50)
+            if err > 1e-3:  # the path leaves the reachable poses or the joint limits
+                break
         q, err = self._refine(q, T, q_seed)
         if err <= IK_TOLERANCE:
             return q
@@ -902,7 +944,7 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         return np.clip(q, self._limits[:, 0], self._limits[:, 1])
 
     def _refine(self, q: np.ndarray, T: np.ndarray, q_rest: np.ndarray, tol: float = IK_TOLERANCE, max_iter: int = 100):
-        """Damped least squares on PyBullet's Jacobian from ``q`` toward pose ``T``; a redundant arm's null space
+        """Damped least squares on the camera's Jacobian from ``q`` toward pose ``T``; a redundant arm's null space
         pulled toward ``q_rest``. Returns ``(q, error)``, the error the larger of metres and radians."""
         lo, hi = self._limits[:, 0], self._limits[:, 1]
         n = self._n
@@ -912,7 +954,7 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         for it in range(max_iter):
             e = pose_residual(self._arm.camera_pose(q), T)
             err = max(float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])))
-            J = self.jacobian(q)
+            J = self._arm.jacobian(q)
             pull = null_gain * (q_rest - q) if it < max_iter // 2 else np.zeros(n)
             if err <= tol and float(np.abs(pull).max(initial=0.0)) < 1e-7:
                 break
