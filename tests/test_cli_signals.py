@@ -48,7 +48,7 @@ def test_any_document_gives_an_exit_code_and_never_a_traceback(tmp_path_factory,
     [
         (lambda tmp: (tmp / "f.txt", (tmp / "f.txt").write_text("x")), "exists and is not a directory"),
         (lambda tmp: (tmp / "f.txt" / "run", (tmp / "f.txt").write_text("x")), "is a file, not a directory"),
-        (lambda tmp: (Path("/proc/uvservo-cannot-be-here"), None), "cannot create the directory"),
+        (lambda tmp: (Path("/proc/uvservo-cannot-be-here"), None), "cannot write in /proc"),
     ],
     ids=["a file", "under a file", "unwritable"],
 )
@@ -108,6 +108,8 @@ CASES = [  # (config, overrides, delay, signals): seeded moments, SIGINT and SIG
      [signal.SIGTERM]),
     ("reference.toml", ["camera.image_width_px=400", "camera.image_height_px=400", "camera.focal_length_px=320"], 3.5,
      [signal.SIGINT, signal.SIGTERM]),
+    ("trifocal_f.toml", [], 1.5, [signal.SIGHUP]),  # a closed terminal
+    ("trifocal_f.toml", [], 2.2, [signal.SIGHUP, signal.SIGHUP, signal.SIGTERM]),
 ]
 
 
@@ -123,3 +125,144 @@ def test_a_signal_at_any_moment_leaves_a_complete_record(tmp_path, config, overr
     lengths = {key: len(data[key]) for key in PER_STEP}
     assert len(set(lengths.values())) == 1, lengths
     assert not list(out.glob(".*.tmp"))  # no half-written file left behind
+
+
+def test_sighup_with_the_terminal_gone_still_writes_the_record(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "uvservo.cli", "run", str(CONFIGS / "trifocal_f.toml"), "--out", str(out)]
+    for kv in ["run.progress=false", "run.settle_steps=100000", "run.max_iterations=100000"]:
+        cmd += ["--set", kv]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    assert proc.stdout.readline().startswith("uvservo run")
+    time.sleep(1.5)
+    proc.stdout.close()  # the terminal is gone: every later print meets a closed pipe
+    proc.send_signal(signal.SIGHUP)
+    err = proc.stderr.read()
+    proc.wait(timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    with np.load(out / "record.npz") as data:
+        assert len({len(data[k]) for k in PER_STEP}) == 1
+
+
+def test_a_ctrl_c_while_the_command_starts_prints_one_line(monkeypatch, capsys):
+    import uvservo.cli as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["list"]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == "uvservo: interrupted; nothing was written\n" and captured.out == ""
+
+
+def _console_light() -> bool:
+    """Whether ``import uvservo.cli`` stays light (the package's own imports lazy)."""
+    code = "import sys, uvservo.cli; print(sum(m.startswith('uvservo.') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
+    return int(out.strip() or 99) <= 3
+
+
+@pytest.mark.skipif(not _console_light(), reason="import uvservo loads every module eagerly: a Ctrl-C inside that "
+                    "import happens before the command line's code runs")
+@pytest.mark.parametrize("delay_s", [0.05, 0.15, 0.3, 0.6])
+def test_a_ctrl_c_during_the_imports_gives_no_traceback(delay_s):
+    script = Path(sys.executable).with_name("uvservo")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-c", "import sys, uvservo.cli; sys.exit(uvservo.cli.main())"]
+    proc = subprocess.Popen([*cmd, "run", str(CONFIGS / "trifocal_f.toml"), "--set", "run.progress=false"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert len(err.splitlines()) <= 1, err
+    assert proc.returncode in (1, -signal.SIGINT), err
+
+
+_LATE = """
+import os, signal, sys
+import uvservo.cli as cli
+say = cli._say
+def late(text="", err=False):
+    say(text, err)
+    if text.startswith({when!r}):
+        os.kill(os.getpid(), signal.SIGTERM)
+cli._say = late
+sys.argv = ["uvservo", "run", {config!r}, "--out", {out!r}, "--set", "run.progress=false"]
+code = cli.main()
+os.kill(os.getpid(), signal.SIGTERM)  # after the command returned, while the process exits
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize("when", ["uvservo run", "  pipeline", "  wrote"],
+                         ids=["while starting", "after the run, while printing", "after writing"])
+def test_a_signal_after_a_converged_run_was_written_keeps_its_exit_code(tmp_path, when):
+    config = tmp_path / "c.toml"
+    config.write_text((CONFIGS / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', 'name = "free-camera"'))
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-c", _LATE.format(when=when, config=str(config), out=str(out))],
+                          capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    if when == "uvservo run":  # before the pipeline is built: nothing ran, nothing is written
+        assert proc.returncode == 1 and not out.exists(), proc.stderr
+        assert proc.stderr == "uvservo: interrupted before the run started; nothing was written\n"
+        return
+    summary = json.loads((out / "summary.json").read_text())
+    assert proc.returncode == 0 and summary["status"] == "converged", proc.stdout + proc.stderr
+    assert "SIGTERM received after the run ended" in proc.stderr
+
+
+def test_a_signal_during_the_final_write_is_reported_not_swallowed(tmp_path, monkeypatch, capsys):
+    import uvservo.output
+
+    commit = uvservo.output.OutputDir.commit
+
+    def signalled(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        return commit(self)
+
+    monkeypatch.setattr(uvservo.output.OutputDir, "commit", signalled)
+    config = tmp_path / "c.toml"
+    config.write_text((CONFIGS / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', 'name = "free-camera"'))
+    assert main(["run", str(config), "--out", str(tmp_path / "run"), "--set", "run.progress=false"]) == 0
+    err = capsys.readouterr().err
+    assert "SIGINT received after the run ended; its results were written whole first" in err
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "converged"
+
+
+def test_a_ctrl_c_while_the_robot_stops_keeps_the_record_and_never_says_nothing_was_written(tmp_path, monkeypatch, capsys):
+    import uvservo
+
+    robot = uvservo.load("robots", "free-camera")
+    stop = robot.stop
+    calls = []
+
+    def counting(self):
+        calls.append(1)
+        return stop(self)
+
+    config = tmp_path / "c.toml"
+    config.write_text((CONFIGS / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', 'name = "free-camera"'))
+    argv = ["run", str(config), "--set", "run.progress=false"]
+    monkeypatch.setattr(robot, "stop", counting)
+    assert main(argv) == 0
+    last = len(calls)
+
+    def interrupted(self):  # the signal lands inside the last stop(), after every iteration ran
+        calls.append(1)
+        if len(calls) == 2 * last:
+            raise KeyboardInterrupt
+        return stop(self)
+
+    monkeypatch.setattr(robot, "stop", interrupted)
+    capsys.readouterr()
+    code = main([*argv, "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert "before the run started" not in err and "nothing was written" not in err, err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["iterations"] > 0 and code in (0, 1), (code, err)
+    with np.load(tmp_path / "run" / "record.npz") as data:
+        assert len({len(data[k]) for k in PER_STEP}) == 1

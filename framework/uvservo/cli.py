@@ -1,16 +1,23 @@
 """The ``uvservo`` command line.
 
-Exit codes of ``uvservo run``: 0 converged; 1 ran but did not converge (the
-status says why); 2 bad config or usage (the message names the key); 3 a
-component raised an unexpected error (status ``component_error``; the record
-is kept and the traceback printed and written to ``log.txt``).
+Exit codes (docs/reliability.md gives them for every command):
 
-``uvservo compare`` exits 0 when every variant ran (whatever their statuses),
-1 when interrupted, 3 when a variant ended with ``component_error``.
-``uvservo sweep`` exits 0 when every trial is finished, 1 when some are not
-(interrupted, or ``--limit``); with ``--trial``, 0 when the run reproduces the
-stored row (or there is none), 1 when it differs. Both exit 2 on a bad file
-or usage. The logic is in :mod:`uvservo.compare` and :mod:`uvservo.sweep`.
+- 0: ``run`` converged (``list``, ``describe``, ``plot``: done);
+- 1: the run ended without converging (its status says why), or was
+  interrupted (SIGINT, SIGTERM or SIGHUP);
+- 2: a bad config, file or usage, refused before anything runs (the
+  message names the key or the file and what was expected);
+- 3: a component raised an unexpected error (status ``component_error``;
+  the record is kept, the traceback printed and written to ``log.txt``);
+- 4: results could not all be written (a full disk, a file-size limit, a
+  link in the way); what could be written is kept, and 4 wins over 0, 1, 3.
+
+Signals: the first SIGINT, SIGTERM or SIGHUP interrupts the run, which stops
+the robot and ends as ``interrupted`` with its record. Signals that arrive
+after the run ended (while its results are written, or later) are reported
+on standard error and do not change the exit code: the results are always
+complete. This module imports only the standard library at import time, so
+that a Ctrl-C while the command starts prints one line, not a traceback.
 """
 
 from __future__ import annotations
@@ -21,31 +28,57 @@ import shlex
 import signal
 import sys
 from pathlib import Path
-from types import UnionType
-from typing import Literal, Union, get_args, get_origin
 
-from uvservo.config import load_config
-from uvservo.errors import ConfigError, RegistryError
-from uvservo.registry import KINDS, list_components
-
-__all__ = ["main"]
+__all__ = ["main", "build_parser"]
 
 EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR = 0, 1, 2, 3
+#: the same as :data:`uvservo.output.EXIT_OUTPUT_ERROR`
+EXIT_OUTPUT_ERROR = 4
+#: every exit code a command returns
+EXIT_CODES = (EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR, EXIT_OUTPUT_ERROR)
+
+#: the signals that interrupt a command: Ctrl-C, kill, a closed terminal
+_SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None)
 
 
-def _cmd_list(args) -> int:
+def _say(text: str = "", err: bool = False) -> None:
+    """Print a line; a stream that is gone (a closed terminal, a closed pipe) is dropped, not raised."""
+    stream = sys.stderr if err else sys.stdout
+    try:
+        print(text, file=stream, flush=True)
+    except (OSError, ValueError):
+        _silence(stream)
+
+
+def _silence(stream) -> None:
+    try:
+        fd = stream.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)  # Python's own flush at exit then writes nowhere instead of failing
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _cmd_list(args, interrupts) -> int:
+    from uvservo.kinds import KINDS
+    from uvservo.registry import list_components
+
     comps = list_components()
     for kind in KINDS:
-        print(f"{kind}:")
-        for entry in comps[kind]:
-            print(f"  {entry.name:<16} {entry.value:<64} [{entry.distribution}]")
-        if not comps[kind]:
-            print("  (none)")
-    return 0
+        _say(f"{kind.kind}:")
+        for entry in comps[kind.kind]:
+            _say(f"  {entry.name:<16} {entry.value:<64} [{entry.distribution}]")
+        if not comps[kind.kind]:
+            _say("  (none)")
+    return EXIT_CONVERGED
 
 
 def _type_name(annotation) -> str:
     """A readable type: Literal choices spelt out, ``X | None`` kept."""
+    from types import UnionType
+    from typing import Literal, Union, get_args, get_origin
+
     origin, args = get_origin(annotation), get_args(annotation)
     if origin is Literal:
         return "one of " + ", ".join(repr(a) for a in args)
@@ -76,18 +109,19 @@ def _describe_model(model) -> None:
     for name, field in model.model_fields.items():
         kind = _type_name(field.annotation)
         default = "required" if field.is_required() else repr(field.default)
-        print(f"  {name:<28} {kind:<24} default {default}")
+        _say(f"  {name:<28} {kind:<24} default {default}")
         extra = [c for c in (_constraints(field),) if c]
         alias = field.validation_alias
         names = [a for a in getattr(alias, "choices", [alias] if isinstance(alias, str) else []) if a != name]
         if names:
             extra.append("also accepted as " + ", ".join(f"'{a}'" for a in names))
         if field.description or extra:
-            print(f"      {'; '.join(p for p in (field.description, *extra) if p)}")
+            _say(f"      {'; '.join(p for p in (field.description, *extra) if p)}")
 
 
-def _cmd_describe(args) -> int:
+def _cmd_describe(args, interrupts) -> int:
     from uvservo.config import RunConfig, ScenarioConfig
+    from uvservo.errors import ConfigError
     from uvservo.registry import default_registry
 
     if args.name is None:
@@ -97,81 +131,156 @@ def _cmd_describe(args) -> int:
                 f"describe takes a kind and a name (e.g. 'describe jacobian_estimators least-squares') "
                 f"or one of {', '.join(tables)}; got '{args.kind}'"
             )
-        print(f"[{args.kind}]")
+        _say(f"[{args.kind}]")
         _describe_model(tables[args.kind])
         return 0
     cls = default_registry().load(args.kind, args.name)
-    print(f"{args.name}: {cls.__module__}.{cls.__qualname__}")
+    _say(f"{args.name}: {cls.__module__}.{cls.__qualname__}")
     doc = (cls.__doc__ or "").strip().splitlines()
     if doc:
-        print(f"  {doc[0]}")
+        _say(f"  {doc[0]}")
     _describe_model(cls.Config)
     return 0
 
 
-def _fmt(value, unit="", spec=".4g"):
-    return "n/a" if value is None else f"{value:{spec}}{unit}"
+def _fmt(value, unit="", spec=".4g", scale=1.0):
+    return "n/a" if value is None else f"{value * scale:{spec}}{unit}"
 
 
-def _cmd_run(args) -> int:
-    from uvservo.pipeline import Pipeline
+class _Witness:
+    """Observer keeping a reference to the run's record, so that a record is never lost once a step ran."""
 
+    def __init__(self):
+        self.record = None
+        self.steps = 0
+
+    def __call__(self, k, servo, world, record) -> None:
+        self.record, self.steps = record, k + 1
+
+
+def _recover(witness: _Witness):
+    """The record of a run a signal cut short outside the loop's own handling (None when no step ran)."""
+    record = witness.record
+    if record is None:
+        return None
+    was = f"{record.status}: {record.reason}" if record.reason else str(record.status)
+    record.status = "interrupted"
+    record.reason = f"interrupted by the user while the run was ending (it had ended as {was})"
+    return record
+
+
+def _cmd_run(args, interrupts) -> int:
+    from uvservo.config import load_config
+    from uvservo.errors import ConfigError
+    from uvservo.output import OutputDir
+
+    interrupts.phase = "setup"
     config = load_config(args.config, args.set)
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        _check_out(out)
-    observers = []
-    saver = None
     if args.save_images is not None:
-        if out is None:
+        if args.out is None:
             raise ConfigError("--save-images writes into the run's directory: give --out DIR too")
         if args.save_images < 1:
             raise ConfigError(f"--save-images takes the number of steps between images, >= 1; got {args.save_images}")
+    if args.overwrite and args.out is None:
+        raise ConfigError("--overwrite replaces the contents of --out DIR: give --out DIR too")
+    output = OutputDir(args.out, overwrite=args.overwrite) if args.out else None
+    try:
+        return _run(args, config, output, interrupts)
+    finally:
+        if output is not None and not output.committed:
+            output.discard()
+
+
+def _run(args, config, output, interrupts) -> int:
+    from uvservo.errors import OutputError
+    from uvservo.kinds import KINDS
+    from uvservo.pipeline import Pipeline
+    from uvservo.record import json_dumps
+
+    witness = _Witness()
+    observers = [witness]
+    saver = None
+    if args.save_images is not None:
         from uvservo.images import ImageSaver
 
-        saver = ImageSaver(out / "images", args.save_images)
+        saver = ImageSaver(output.path("images", directory=True), args.save_images,
+                           write=lambda name, data: output.write(f"images/{name}", data))
         observers.append(saver)
-    print(f"uvservo run {args.config}", flush=True)
-    with _Interrupts() as interrupts:
-        pipeline = Pipeline.from_config(config)
+    _say(f"uvservo run {args.config}")
+    for item in args.set:
+        _say(f"  --set           {item if item.isprintable() else repr(item)}")
+    interrupts.phase = "setup"
+    pipeline = Pipeline.from_config(config)
+    interrupts.phase = "running"
+    try:
         record = pipeline.run(config.scenario, observers=observers)
-        interrupts.hold()  # a signal from here on waits until the record is written
-        summary = record.summary()
-        if out is not None:
-            record.save(out)
-        images = saver.finish() if saver is not None else []
-    names = ", ".join(f"{role}={pipeline.names[role]}" for role in ("robot", "camera", "feature", "estimator", "control"))
-    step_ms = summary["mean_step_time_s"] and summary["mean_step_time_s"] * 1e3
-    print(f"  pipeline        {names}")
-    print(f"  status          {summary['status']}  ({summary['reason']})")
-    print(
+    except KeyboardInterrupt:
+        record = _recover(witness)
+        if record is None:
+            raise
+    interrupts.hold()  # a signal from here on is noted: the results are written whole
+    interrupts.phase = "writing"
+    summary = record.summary()
+    images = []
+    failure = None
+    if output is not None:
+        import numpy as np
+
+        output.write("summary.json", json_dumps(summary) + "\n")
+        if record.status == "component_error" and record.traceback:
+            output.write("log.txt", record.traceback)
+        output.write("record.npz", lambda f: np.savez_compressed(f, **record.arrays()))
+        if saver is not None:
+            images = saver.finish()
+            if saver.skipped:
+                output.failed.append(f"images/ ({saver.skipped} later image(s) not attempted after the first failure)")
+        try:
+            output.commit()
+        except OutputError as err:
+            failure = err
+        except OSError as err:  # the swap itself failed: the staged files stay beside the target
+            failure = OutputError(f"could not put the results in place at {output.target}: {err.strerror or err}; "
+                                  f"they are in {output.staging}", [str(output.target)])
+    interrupts.phase = "done"
+    names = ", ".join(f"{k.table}={pipeline.names.get(k.table, '?')}" for k in KINDS)
+    _say(f"  pipeline        {names}")
+    _say(f"  status          {summary['status']}  ({summary['reason']})")
+    _say(
         f"  iterations      {summary['iterations']}  (exploration episodes: {summary['explorations']}, "
         f"exploratory travel {summary['exploratory_travel_rad']:.3g} rad)"
     )
-    print(f"  feature error   {_fmt(summary['final_feature_error'], spec='.3e')}")
-    print(f"  position error  {_fmt(summary['final_position_error_m'] and summary['final_position_error_m'] * 1e3, ' mm')}")
-    print(f"  rotation error  {_fmt(summary['final_rotation_error_deg'], ' deg')}")
-    print(f"  max retreat     {_fmt(summary['max_retreat_m'], ' m')}")
-    print(f"  points left     {'yes' if summary['points_left_image'] else 'no'}")
+    _say(f"  feature error   {_fmt(summary['final_feature_error'], spec='.3e')}")
+    _say(f"  image error     {_fmt(summary.get('final_image_error_px'), ' px', '.3g')}  (largest of any point, "
+         "at the last step; the progress line shows the last step it drew)")
+    _say(f"  position error  {_fmt(summary.get('final_position_error_m'), ' mm', scale=1e3)}")
+    _say(f"  rotation error  {_fmt(summary.get('final_rotation_error_deg'), ' deg')}")
+    _say(f"  max retreat     {_fmt(summary.get('max_retreat_m'), ' mm', scale=1e3)}")
+    _say(f"  points left     {'yes' if summary['points_left_image'] else 'no'}")
     if "final_jacobian_error_nu" in summary:
-        print(f"  final nu        {_fmt(summary['final_jacobian_error_nu'])}  (eq. 9, ||J_R - J||_F at the last command)")
-    print(f"  step time       {_fmt(step_ms, ' ms')} (mean)")
-    if out is not None:
-        print(f"  wrote           {out / 'summary.json'}, {out / 'record.npz'}")
-    if images:
-        print(f"  images          {len(images)} in {out / 'images'}")
+        _say(f"  final nu        {_fmt(summary['final_jacobian_error_nu'])}  (eq. 9, ||J_R - J||_F at the last command)")
+    _say(f"  step time       {_fmt(summary['mean_step_time_s'], ' ms', scale=1e3)} (mean)")
+    if output is not None and output.committed:
+        written = [n for n in ("summary.json", "record.npz", "log.txt") if (output.target / n).is_file()]
+        _say(f"  wrote           {', '.join(str(output.target / n) for n in written) or 'nothing'}")
+        kept = [p for p in images if (output.target / "images" / p.name).is_file()]
+        if kept:
+            _say(f"  images          {len(kept)} in {output.target / 'images'}")
     if record.status == "component_error":
-        print(f"uvservo: a component raised an unexpected error:\n{record.traceback}", file=sys.stderr, end="")
-        if out is not None:
-            (out / "log.txt").write_text(record.traceback)
+        _say(f"uvservo: a component raised an unexpected error:\n{(record.traceback or record.reason).rstrip()}", err=True)
+    if failure is not None:
+        _say(f"uvservo: error: {failure}", err=True)
+        return EXIT_OUTPUT_ERROR
+    if record.status == "component_error":
         return EXIT_COMPONENT_ERROR
     return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
 
 
 def _check_out(out: Path) -> None:
-    """Make sure ``--out`` can take the record before anything runs."""
+    """Make sure ``--out`` can take the results before anything runs (compare, sweep)."""
+    from uvservo.errors import ConfigError
+
     if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory; give a directory for summary.json and record.npz")
+        raise ConfigError(f"--out {out}: exists and is not a directory; give a directory for the results")
     for parent in out.parents:
         if parent.exists() and not parent.is_dir():
             raise ConfigError(f"--out {out}: {parent} is a file, not a directory")
@@ -184,25 +293,33 @@ def _check_out(out: Path) -> None:
 
 
 class _Interrupts:
-    """SIGINT and SIGTERM as Ctrl-C, once.
+    """SIGINT, SIGTERM and SIGHUP as Ctrl-C, once.
 
-    The first signal raises KeyboardInterrupt: the loop stops the robot and
-    ends the run as ``interrupted``, keeping the record. Later signals, and
-    any after :meth:`hold` (while the record is written), are noted and do
-    not interrupt: the files are always complete.
+    The first signal raises KeyboardInterrupt: during a run, the loop stops
+    the robot and ends the run as ``interrupted``, keeping the record. Later
+    signals, and any after :meth:`hold` (once the run ended: its results are
+    being written), are noted in :attr:`received` and do not interrupt, so
+    the files are always complete; :meth:`report` says so on stderr.
+    ``phase`` says where the command is, for the message of an interruption.
     """
 
     def __init__(self):
         self.raised = self.held = False
-        self.pending: int | None = None
+        self.received: list[int] = []
+        self.phase = "starting"
+        self._previous: dict[int, object] = {}
 
-    def __enter__(self) -> "_Interrupts":
-        self._previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+    def install(self) -> "_Interrupts":
+        for s in _SIGNALS:
+            try:
+                self._previous[s] = signal.signal(s, self._handle)
+            except (ValueError, OSError):  # not the main thread: signals stay as they were
+                pass
         return self
 
     def _handle(self, signum, frame) -> None:
+        self.received.append(signum)
         if self.raised or self.held:
-            self.pending = signum
             return
         self.raised = True
         raise KeyboardInterrupt
@@ -210,21 +327,49 @@ class _Interrupts:
     def hold(self) -> None:
         self.held = True
 
-    def __exit__(self, *exc) -> None:
+    def restore(self) -> None:
         for s, handler in self._previous.items():
-            signal.signal(s, handler)
+            try:
+                signal.signal(s, handler)
+            except (ValueError, OSError, TypeError):
+                pass
+        self._previous = {}
+
+    def late(self) -> list[str]:
+        """Names of the signals that arrived without interrupting (after the first, or after :meth:`hold`)."""
+        late = self.received[1:] if self.raised else self.received
+        return [signal.Signals(s).name for s in late]
+
+    def report(self) -> None:
+        names = self.late()
+        if names and self.held:
+            _say(f"uvservo: {', '.join(names)} received after the run ended; its results were written whole "
+                 "first and the exit code is the run's", err=True)
+        elif names:
+            _say(f"uvservo: {', '.join(names)} received while stopping; ignored so that what was done is kept", err=True)
+
+    def interrupted_message(self) -> str:
+        if self.phase == "running":
+            return "interrupted as the run ended; its record could not be kept and nothing was written"
+        if self.phase in ("writing", "done"):
+            return "interrupted while the results were written; what was written is complete"
+        if self.phase == "setup":
+            return "interrupted before the run started; nothing was written"
+        return "interrupted; nothing was written"
 
 
-def _cmd_plot(args) -> int:
+def _cmd_plot(args, interrupts) -> int:
     from uvservo.plotting import plot_run
 
+    interrupts.phase = "plotting"
     paths = plot_run(args.run_dir, args.out)
     for path in paths:
-        print(f"wrote {path}")
-    return 0
+        _say(f"wrote {path}")
+    return EXIT_CONVERGED
 
 
-def _cmd_reproduce(args) -> int:
+def _cmd_reproduce(args, interrupts) -> int:
+    from uvservo.errors import ConfigError
     from uvservo.reproduce import CONFIGS, reproduce
 
     configs = Path(args.configs) if args.configs else CONFIGS
@@ -248,7 +393,7 @@ def _cmd_reproduce(args) -> int:
     return EXIT_CONVERGED if agree == len(claimed) else EXIT_NOT_CONVERGED
 
 
-def _cmd_compare(args) -> int:
+def _cmd_compare(args, interrupts) -> int:
     from uvservo.compare import compare
 
     out = Path(args.out)
@@ -262,17 +407,18 @@ def _cmd_compare(args) -> int:
         print(f"uvservo: interrupted; the variants that finished are in {out / 'variants'}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     width = max(len(r.variant) for r in rows)
-    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (m)':>12}")
+    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (mm)':>12}")
     for r in rows:
         print(
             f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, spec='.3f'):>14} "
-            f"{_fmt(r.rotation_error_deg, spec='.4f'):>15} {_fmt(r.max_retreat_m, spec='.3f'):>12}"
+            f"{_fmt(r.rotation_error_deg, spec='.4f'):>15} {_fmt(r.max_retreat_m, spec='.1f', scale=1e3):>12}"
         )
     print(f"table in {out / 'summary.md'} and {out / 'summary.csv'}; figures in {out / 'figures'}")
     return EXIT_COMPONENT_ERROR if any(r.status == "component_error" for r in rows) else EXIT_CONVERGED
 
 
-def _cmd_sweep(args) -> int:
+def _cmd_sweep(args, interrupts) -> int:
+    from uvservo.errors import ConfigError
     from uvservo.sweep import load_sweep, rerun_trial, run_sweep
 
     sweep = load_sweep(args.sweep)
@@ -299,11 +445,10 @@ def _cmd_sweep(args) -> int:
         print("  stored row      DIFFERS:\n    " + "\n    ".join(rerun.differences))
         return EXIT_NOT_CONVERGED
     workers = args.workers if args.workers is not None else ((os.cpu_count() or 1) if args.dask else 8 if args.scheduler else 1)
-    with _Interrupts():
-        outcome = run_sweep(
-            sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
-            records=args.records, limit=args.limit, figures=not args.no_figures, command=args.command_line,
-        )
+    outcome = run_sweep(
+        sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
+        records=args.records, limit=args.limit, figures=not args.no_figures, command=args.command_line,
+    )
     for s in outcome.statistics:
         rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
         print(
@@ -327,7 +472,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_run = sub.add_parser("run", help="run a pipeline config")
     p_run.add_argument("config", help="pipeline TOML file")
     p_run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key, e.g. control.gain=0.3")
-    p_run.add_argument("--out", metavar="DIR", help="write summary.json and record.npz here")
+    p_run.add_argument("--out", metavar="DIR", help="write summary.json and record.npz here (a new or empty directory)")
+    p_run.add_argument("--overwrite", action="store_true", help="replace the contents of a --out DIR that holds files")
     p_run.add_argument(
         "--save-images",
         type=int,
@@ -339,6 +485,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_plot.add_argument("run_dir", metavar="RUN_DIR", help="directory holding record.npz and summary.json")
     p_plot.add_argument("--out", metavar="DIR", help="where the PNG and SVG files go (default RUN_DIR/figures)")
     p_plot.set_defaults(func=_cmd_plot)
+    _add_study_commands(sub)
+    return parser
+
+
+def _add_study_commands(sub) -> None:
+    """reproduce, compare and sweep."""
     p_rep = sub.add_parser("reproduce", help="run the paper's experiments B-F, write figures and the summary table")
     p_rep.add_argument("--out", metavar="DIR", default="results", help="results directory (default: results)")
     p_rep.add_argument("--robot", choices=("kinematic", "pybullet"), default="kinematic",
@@ -379,24 +531,54 @@ def build_parser() -> argparse.ArgumentParser:
     p_sw.add_argument("--trial", metavar="ID", help="run the trial ID (e.g. s00012-c0-reference) alone, into DIR/reruns/ID, and compare with its row")
     p_sw.add_argument("--no-figures", action="store_true", help="write no figures")
     p_sw.set_defaults(func=_cmd_sweep)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit code.
+
+    Called without ``argv`` (the ``uvservo`` console script), the signal
+    handlers stay in place after the command returned, so that a signal
+    arriving while the process exits cannot replace the exit code; with
+    ``argv``, the previous handlers are restored.
+    """
+    interrupts = _Interrupts()
+    try:
+        interrupts.install()
+        code = _main(argv, interrupts)
+    except KeyboardInterrupt:  # a signal outside a run's own handling, or while the command started
+        interrupts.hold()
+        _say(f"uvservo: {interrupts.interrupted_message()}", err=True)
+        code = EXIT_NOT_CONVERGED
+    except RecursionError:  # a document nested thousands of levels deep, wherever it is read
+        interrupts.hold()
+        _say("uvservo: error: the input is nested too deeply to be processed (tables or arrays thousands of "
+             "levels deep); give a config of ordinary depth", err=True)
+        code = EXIT_USAGE
+    finally:
+        interrupts.hold()
+        if argv is not None:
+            interrupts.restore()
+    interrupts.report()
+    return code
+
+
+def _main(argv, interrupts) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse exits 2 on usage errors already
-        return int(exc.code or 0)
+    except SystemExit as exc:  # argparse exits 2 on usage errors, 0 after --help
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     args.command_line = shlex.join(["uvservo", *(sys.argv[1:] if argv is None else argv)])
+    from uvservo.errors import ConfigError, OutputError, RegistryError
+
     try:
-        return args.func(args)
+        return args.func(args, interrupts)
     except (ConfigError, RegistryError) as err:
-        print(f"uvservo: error: {err}", file=sys.stderr)
+        _say(f"uvservo: error: {err}", err=True)
         return EXIT_USAGE
-    except KeyboardInterrupt:  # before a run started: there is no record to keep
-        print("uvservo: interrupted before the run started; nothing was written", file=sys.stderr)
-        return EXIT_NOT_CONVERGED
+    except OutputError as err:
+        _say(f"uvservo: error: {err}", err=True)
+        return EXIT_OUTPUT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,17 +5,23 @@
 ``every``-th observed step it takes the camera's last observation (the
 image of an image camera such as ``rendered`` or ``pybullet-camera``; for a
 point camera such as ``pinhole``, an image drawn from its points) and the
-points the extractor found, and writes ``step_<k>.png``.
+points the extractor found, and writes ``step_<k>.png``. Files go through
+:func:`uvservo.output.write_file` (atomic, never through a link); an image
+that cannot be written (a full disk, a file-size limit) is listed in
+:attr:`ImageSaver.failed` and ends the saving, never the run.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
 
 from uvservo.interfaces import ImagePoints, Observation
+from uvservo.errors import OutputError
+from uvservo.output import write_file
 
 __all__ = ["ImageSaver", "points_image", "annotate"]
 
@@ -91,14 +97,31 @@ class ImageSaver:
     ----------
     directory : where the PNG files go (created)
     every : steps between images (1: every step)
+    write : callable, optional
+        ``write(name, png_bytes) -> bool`` puts one file in place and says
+        whether it could (:meth:`uvservo.output.OutputDir.write`, which keeps
+        the reason itself); default :func:`uvservo.output.write_file` into
+        ``directory``.
+
+    Attributes
+    ----------
+    written : list of Path
+        The images written.
+    failed : list of str
+        What could not be written, and why when ``write`` is the default.
+        Saving stops at the first failure; :attr:`skipped` counts the images
+        not attempted after it.
     """
 
-    def __init__(self, directory: str | Path, every: int):
+    def __init__(self, directory: str | Path, every: int, write: Callable[[str, bytes], bool] | None = None):
         if every < 1:
             raise ValueError(f"images are saved every EVERY >= 1 steps, got {every}")
         self.directory = Path(directory)
         self.every = int(every)
         self.written: list[Path] = []
+        self.failed: list[str] = []
+        self.skipped = 0
+        self._write_file = write or self._write_here
         self._last: tuple | None = None
 
     def __call__(self, k, servo, world, record) -> None:
@@ -119,9 +142,23 @@ class ImageSaver:
         return self.written
 
     def _write(self, k, observation, detected, ids, goals) -> None:
-        self.directory.mkdir(parents=True, exist_ok=True)
+        name = f"step_{k:05d}.png"
+        if self.failed:
+            self.skipped += 1
+            return
         image = annotate(_view(observation), detected, ids, goals, caption=f"step {k}")
-        path = self.directory / f"step_{k:05d}.png"
-        if not cv2.imwrite(str(path), image):
-            raise OSError(f"could not write {path}")
-        self.written.append(path)
+        ok, png = cv2.imencode(".png", image)
+        if not ok:
+            self.failed.append(f"{name} (the image could not be encoded as PNG)")
+        elif self._write_file(name, png.tobytes()):
+            self.written.append(self.directory / name)
+        elif not self.failed:  # a writer that keeps no reason of its own
+            self.failed.append(name)
+
+    def _write_here(self, name: str, data: bytes) -> bool:
+        try:
+            write_file(self.directory, name, data)
+        except OutputError as err:
+            self.failed.append(str(err))
+            return False
+        return True
