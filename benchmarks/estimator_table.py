@@ -19,7 +19,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from uvservo.experiments import PAPER_EXPERIMENTS, Outcome, failures, format_number, markdown_table, run_config
+from uvservo.output import write_file
+from uvservo.study import Row, run
+from uvservo.study.reproduce import PAPER_EXPERIMENTS
+from uvservo.study.tables import cell, failures, markdown_table, outcome_columns
 
 __all__ = ["EXPERIMENTS", "ESTIMATOR_NOTES", "run_one", "run_table", "doc_page", "main"]
 
@@ -62,13 +65,13 @@ ESTIMATOR_NOTES: dict[str, str] = {
 }
 
 
-def run_one(label: str, stem: str, overrides: tuple[str, ...], component: str, configs: Path = CONFIGS) -> Outcome:
+def run_one(label: str, stem: str, overrides: tuple[str, ...], component: str, configs: Path = CONFIGS) -> Row:
     """Run config ``stem`` with ``overrides`` and ``estimator.name=component``."""
-    record = run_config(configs / f"{stem}.toml", [*overrides, f"estimator.name={component}"])
-    return Outcome.from_record(record, label, component)
+    return run(configs / f"{stem}.toml", [*overrides, f"estimator.name={component}"], label=component,
+               tags={"experiment": label, "component": component})
 
 
-def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verbose: bool = False) -> list[Outcome]:
+def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verbose: bool = False) -> list[Row]:
     """Every (experiment, estimator) pair, experiments outermost."""
     import uvservo
 
@@ -90,7 +93,7 @@ def run_table(estimators: list[str] | None = None, configs: Path = CONFIGS, verb
     return rows
 
 
-def _observations(rows: list[Outcome]) -> list[str]:
+def _observations(rows: list[Row]) -> list[str]:
     """Facts computed from ``rows`` (no interpretation)."""
     out = []
     names = list(dict.fromkeys(r.component for r in rows))
@@ -122,7 +125,7 @@ def _observations(rows: list[Outcome]) -> list[str]:
                 f"{left} of {len(mine)} runs)."
             )
         outcomes = {
-            (r.status, r.iterations, format_number(r.position_error_mm, 3), format_number(r.rotation_error_deg, 4), format_number(r.max_retreat_m, 3))
+            (r.status, r.iterations, cell(r.position_error_mm, ".3f"), cell(r.rotation_error_deg, ".4f"), cell(r.max_retreat_m, ".3f"))
             for r in mine
         }
         if len(mine) > 1 and len(outcomes) == 1:
@@ -142,7 +145,7 @@ def _observations(rows: list[Outcome]) -> list[str]:
     return out
 
 
-def doc_page(rows: list[Outcome]) -> str:
+def doc_page(rows: list[Row]) -> str:
     """The Markdown page ``docs/estimators.md``."""
     names = list(dict.fromkeys(r.component for r in rows))
     intro = "\n".join(f"- **`{n}`**: {ESTIMATOR_NOTES.get(n, '(third-party estimator)')}" for n in names)
@@ -173,7 +176,7 @@ the target centroid beyond the larger of its start and goal distances;
 *points left image* says whether any point was ever outside the image. A run
 converges when every point stays within `run.tolerance_px` of its goal.
 
-{markdown_table(rows, "estimator")}
+{markdown_table(rows, outcome_columns("estimator"))}
 
 Runs that did not converge:
 
@@ -199,12 +202,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verbose", action="store_true", help="report each run on stderr")
     args = parser.parse_args(argv)
     rows = run_table(args.estimators, args.configs, args.verbose)
-    print(markdown_table(rows, "estimator"))
+    print(markdown_table(rows, outcome_columns("estimator")))
     print()
     print(failures(rows))
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(doc_page(rows))
+        write_file(args.out.parent, args.out.name, doc_page(rows))
         print(f"\nwrote {args.out}", file=sys.stderr)
 
 

@@ -24,20 +24,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from uvservo.compare import image_error_px, relative_feature_error, write_figures
-from uvservo.experiments import PAPER_EXPERIMENTS, Outcome, failures, markdown_table, run_config
+from uvservo.output import write_file
 from uvservo.plotting import RunData
+from uvservo.study import Row, run
+from uvservo.study.figures import compare_figures
+from uvservo.study.reproduce import PAPER_EXPERIMENTS
+from uvservo.study.tables import failures, markdown_table, outcome_columns
 
 __all__ = [
     "EXPERIMENTS",
     "FEATURES",
     "FEATURE_NOTES",
-    "Run",
     "run_one",
     "run_all",
     "unlimited_reruns",
@@ -82,33 +83,24 @@ FEATURE_NOTES: dict[str, str] = {
 }
 
 
-@dataclass
-class Run(Outcome):
-    """The measured outcome of one run, with its trajectories for plotting."""
-
-    centres: np.ndarray = field(repr=False)  # (K, 3) camera centres, world, m
-    feature_error: np.ndarray = field(repr=False)  # (K,) |s - s_d| / |s_0 - s_d|
-    image_error_px: np.ndarray = field(repr=False)  # (K,) largest point distance to its goal, px (NaN if lost)
-    goal: np.ndarray = field(repr=False)  # (3,) desired camera centre
-    data: RunData = field(repr=False)  # the record's arrays and summary, for the figures
+def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, configs: Path = CONFIGS) -> Row:
+    """Run config ``stem`` with ``overrides`` and ``feature.name=feature``; its row, with the record's arrays."""
+    return run(configs / f"{stem}.toml", [*overrides, f"feature.name={feature}"], label=feature,
+               tags={"experiment": label, "component": feature}, records=True)
 
 
-def run_one(label: str, stem: str, overrides: tuple[str, ...], feature: str, configs: Path = CONFIGS) -> Run:
-    """Run config ``stem`` with ``overrides`` and ``feature.name=feature``."""
-    record = run_config(configs / f"{stem}.toml", [*overrides, f"feature.name={feature}"])
-    data = RunData.from_record(record, feature)
-    centres = np.array([T[:3, 3] for T in record.T_world_cam]).reshape(-1, 3)
-    return Run(
-        **Outcome.fields_of(record, label, feature),
-        centres=centres,
-        feature_error=relative_feature_error(data.arrays["error"]),
-        image_error_px=image_error_px(data.arrays["points"], data.arrays["points_desired"]),
-        goal=record.T_world_cam_desired[:3, 3] if record.T_world_cam_desired is not None else np.full(3, np.nan),
-        data=data,
-    )
+def _centres(r: Row) -> np.ndarray:
+    """(K, 3) camera centres, world, m."""
+    return r.arrays["true_T_world_cam"][:, :3, 3].reshape(-1, 3)
 
 
-def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -> list[Run]:
+def _goal(r: Row) -> np.ndarray:
+    """(3,) desired camera centre."""
+    Td = r.arrays["true_T_world_cam_desired"]
+    return Td[:3, 3] if Td.shape == (4, 4) else np.full(3, np.nan)
+
+
+def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -> list[Row]:
     """Every (experiment, feature) pair, experiments outermost."""
     runs = []
     for label, stem, overrides in EXPERIMENTS:
@@ -120,12 +112,14 @@ def run_all(features=FEATURES, configs: Path = CONFIGS, verbose: bool = False) -
     return runs
 
 
-def plot(runs: list[Run], directory: Path) -> list[Path]:
+def plot(runs: list[Row], directory: Path) -> list[Path]:
     """The overlaid figures of ``uvservo compare`` for each experiment, into ``directory/<experiment>/``; the paths."""
     paths = []
     for label in dict.fromkeys(r.experiment for r in runs):
-        mine = [r.data for r in runs if r.experiment == label]
-        paths += write_figures(mine, Path(directory) / label.lower(), f"experiment {label}, one run per feature type")
+        mine = [RunData(r.arrays, r.summary, r.component) for r in runs if r.experiment == label]
+        d = Path(directory) / label.lower()
+        paths += [d / p for p in compare_figures(mine, lambda rel, data: write_file(d, rel, data),
+                                                 f"experiment {label}, one run per feature type")]
     return paths
 
 
@@ -133,7 +127,7 @@ def plot(runs: list[Run], directory: Path) -> list[Path]:
 NO_LIMITS = "robot.joint_limits_deg=" + str([[-1000, 1000]] * 6).replace(" ", "")
 
 
-def unlimited_reruns(runs: list[Run], configs: Path = CONFIGS) -> list[Run]:
+def unlimited_reruns(runs: list[Row], configs: Path = CONFIGS) -> list[Row]:
     """Re-run every ``joint_limit`` failure of ``runs`` with the joint limits lifted."""
     stems = {label: (stem, overrides) for label, stem, overrides in EXPERIMENTS}
     out = []
@@ -144,11 +138,11 @@ def unlimited_reruns(runs: list[Run], configs: Path = CONFIGS) -> list[Run]:
     return out
 
 
-def _retreat(r: Run) -> str:
+def _retreat(r: Row) -> str:
     return f"{r.max_retreat_m:.3f} m" if r.max_retreat_m >= 5e-4 else "none (below 1 mm)"
 
 
-def _observations(runs: list[Run], reruns: list[Run] = ()) -> list[str]:
+def _observations(runs: list[Row], reruns: list[Row] = ()) -> list[str]:
     """Facts computed from ``runs`` and ``reruns`` (no interpretation)."""
     out = [f"{sum(r.status == 'converged' for r in runs)} of {len(runs)} runs converged."]
     for name in dict.fromkeys(r.component for r in runs):
@@ -166,7 +160,7 @@ def _observations(runs: list[Run], reruns: list[Run] = ()) -> list[str]:
         out.append(text + ".")
     for r in runs:
         if r.status != "converged":
-            d = np.linalg.norm(r.centres - r.goal, axis=1)
+            d = np.linalg.norm(_centres(r) - _goal(r), axis=1)
             out.append(
                 f"On {r.experiment}, `{r.component}` stopped with `{r.status}` after {r.iterations} command(s): "
                 f"{r.reason}. Retreat: {_retreat(r)}; the camera centre started "
@@ -183,7 +177,7 @@ def _observations(runs: list[Run], reruns: list[Run] = ()) -> list[str]:
     return out
 
 
-def doc_page(runs: list[Run], reruns: list[Run] = ()) -> str:
+def doc_page(runs: list[Row], reruns: list[Row] = ()) -> str:
     """The Markdown page ``docs/features.md``."""
     names = list(dict.fromkeys(r.component for r in runs))
     intro = "\n".join(f"- **`{n}`**: {FEATURE_NOTES.get(n, '(third-party feature)')}" for n in names)
@@ -228,7 +222,7 @@ the target centroid beyond the larger of its start and goal distances;
 converges when every point stays within `run.tolerance_px` of its goal, so
 the convergence test is the same whatever the feature.
 
-{markdown_table(runs, "feature")}
+{markdown_table(runs, outcome_columns("feature"))}
 
 Runs that did not converge:
 
@@ -267,15 +261,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verbose", action="store_true", help="report each run on stderr")
     args = parser.parse_args(argv)
     runs = run_all(args.features, args.configs, args.verbose)
-    print(markdown_table(runs, "feature"))
+    print(markdown_table(runs, outcome_columns("feature")))
     print()
     print(failures(runs))
     reruns = unlimited_reruns(runs, args.configs)
     for r in reruns:
         print(f"- {r.experiment}, {r.component}, joint limits lifted: `{r.status}` after {r.iterations}: {r.reason}")
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(doc_page(runs, reruns))
+        write_file(args.out.parent, args.out.name, doc_page(runs, reruns))
         print(f"\nwrote {args.out}", file=sys.stderr)
     if args.plot:
         for path in plot(runs, args.plot):

@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 from uvservo.cli import main
-from uvservo.compare import PIPELINE_KEY, assemble, dump_toml, parse_vary, read_toml, split_values, variants
+from uvservo.config import read_toml
+from uvservo.study.compare import PIPELINE_KEY, assemble, parse_vary, split_values, variants
+from uvservo.study.tables import dump_toml
 from uvservo.config import parse_config, tomllib
 from uvservo.errors import ConfigError, UnknownComponentError
 

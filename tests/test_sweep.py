@@ -10,6 +10,7 @@ import pytest
 from uvservo.cli import main
 from uvservo.errors import ConfigError, RegistryError
 from uvservo.math.goals import sample_goals
+from uvservo.study.sweep import run_sweep
 from uvservo.sweep import (
     ROW_FIELDS,
     CriteriaSpec,
@@ -18,7 +19,6 @@ from uvservo.sweep import (
     load_sweep,
     parse_sweep,
     read_trials_csv,
-    run_sweep,
     trial_seed,
 )
 
@@ -343,7 +343,7 @@ def _documents():
 def test_any_sweep_document_is_read_or_refused_with_a_config_error():
     from hypothesis import HealthCheck, given, settings
 
-    from uvservo.compare import dump_toml
+    from uvservo.study.tables import dump_toml
 
     @given(doc=_documents())
     @settings(derandomize=True, max_examples=80, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -373,9 +373,9 @@ def test_any_sweep_document_is_read_or_refused_with_a_config_error():
 
 @pytest.mark.parametrize("n, size, workers", [(0, 8, 2), (1, 8, 2), (10, 1, 2), (1000, 8, 2), (333, 5, 3), (50, 1, 1)])
 def test_chunks_hold_every_trial_once_in_order_and_shrink_toward_the_end(n, size, workers):
-    from uvservo.sweep import _chunks
+    from uvservo.study.sweep import chunks as make_chunks
 
-    chunks = _chunks(list(range(n)), size, workers)
+    chunks = make_chunks(list(range(n)), size, workers)
     assert [i for c in chunks for i in c] == list(range(n))
     sizes = [len(c) for c in chunks]
     assert all(1 <= s <= size for s in sizes) and sizes == sorted(sizes, reverse=True)

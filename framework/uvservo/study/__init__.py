@@ -1,0 +1,26 @@
+"""One harness for every study: run one config, run many, write the results.
+
+- :func:`run` runs one config (a resolved mapping, or a file and ``--set``
+  overrides) and returns a :class:`Row`, the one row type of every study;
+  :func:`run_jobs` runs a list of :class:`Job` (what the workers run).
+- :class:`Executor` runs many items serially, in worker processes or on Dask
+  (a local cluster or a scheduler's address), and is the only pool.
+- The studies are plans of jobs handed to it: :mod:`uvservo.study.compare`
+  (``uvservo compare``), :mod:`uvservo.study.reproduce` (``uvservo
+  reproduce``) and the sweep (``uvservo sweep``: :mod:`~uvservo.study.spec`,
+  :mod:`~uvservo.study.plan`, :mod:`~uvservo.study.sweep`,
+  :mod:`~uvservo.study.report`, :mod:`~uvservo.study.store`).
+- Tables (:mod:`~uvservo.study.tables`), figures
+  (:mod:`~uvservo.study.figures`) and the command line
+  (:mod:`~uvservo.study.commands`) are shared by all three. Every file goes
+  through :mod:`uvservo.output`.
+
+The studies' modules are imported when first used.
+"""
+
+from __future__ import annotations
+
+from uvservo.study.core import Job, Row, run, run_jobs
+from uvservo.study.execute import Executor
+
+__all__ = ["Row", "Job", "run", "run_jobs", "Executor"]
