@@ -376,9 +376,11 @@ def box_target(
         n, x, y = (np.array(v, dtype=float) for v in BOX_FACES[name])
         z = -n
         width, height = float(np.abs(x) @ size), float(np.abs(y) @ size)
-        origin = n * (np.abs(n) @ size) / 2 - x * width / 2 - y * height / 2
-        T = make_transform(np.column_stack([x, y, z]), origin)
-        built.append(_face(T, rows, cols, next_id, tag_size_m, gap, margin, dictionary, pixels_per_cell, (width, height)))
+        face = _face(np.eye(4), rows, cols, next_id, tag_size_m, gap, margin, dictionary, pixels_per_cell, (width, height))
+        # centred on the box's face (the texture's whole pixels may make it a fraction of a pixel larger or smaller)
+        w, h = face.size_m
+        T = make_transform(np.column_stack([x, y, z]), n * (np.abs(n) @ size) / 2 - x * w / 2 - y * h / 2)
+        built.append(TagFace(T, face.texture, face.pixels_per_m, face.tag_ids, face.corners_face))
         next_id += rows * cols
     return _target(built, dictionary, tag_size_m)
 

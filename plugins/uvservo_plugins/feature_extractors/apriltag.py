@@ -27,7 +27,13 @@ from uvservo.interfaces import FeatureExtractor, ImagePoints, Observation
 
 from .._tags import DEFAULT_DICTIONARY, aruco_dictionary, corner_ids, tag_cells
 
-__all__ = ["AprilTagFeatureExtractor", "AprilTagFeatureExtractorConfig", "UndistortConfig", "refine_corners_by_lines"]
+__all__ = [
+    "AprilTagFeatureExtractor",
+    "AprilTagFeatureExtractorConfig",
+    "UndistortConfig",
+    "refine_corners_by_lines",
+    "undistort_pixels",
+]
 
 _REFINEMENT = {
     "lines": cv2.aruco.CORNER_REFINE_SUBPIX,  # the fit starts from the detector's sub-pixel corners
@@ -101,7 +107,7 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
     undistort: UndistortConfig | None = Field(
         None,
         description="calibration assumed: the camera's intrinsics and lens distortion (from cv2.calibrateCamera), to "
-        "remove the lens's distortion from the corners (cv2.undistortPoints with P = the camera matrix). The "
+        "remove the lens's distortion from the corners (cv2.undistortPoints with P = the camera matrix, iterated to convergence). The "
         "uncalibrated servo needs no lens model; this is for users who have one",
     )
 
@@ -126,6 +132,24 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
             if len(set(self.tag_ids)) != len(self.tag_ids):
                 raise ValueError(f"tag_ids must be distinct, got {list(self.tag_ids)}")
         return self
+
+
+#: iterations of the undistortion: OpenCV's default of 5 leaves errors of pixels near the corners of a wide lens
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+
+
+def undistort_pixels(xy: np.ndarray, camera_matrix: np.ndarray, distortion: np.ndarray) -> np.ndarray:
+    """Ideal-pinhole pixels ``(N, 2)`` of distorted pixels ``xy (N, 2)`` (OpenCV's convention, both), the camera matrix
+    kept (``cv2.undistortPoints`` with ``P = camera_matrix``, iterated to convergence)."""
+    src = np.asarray(xy, dtype=np.float64).reshape(-1, 1, 2)
+    K = np.asarray(camera_matrix, dtype=np.float64)
+    dist = np.asarray(distortion, dtype=np.float64)
+    iterate = getattr(cv2, "undistortPointsIter", None)  # OpenCV 4; OpenCV 5's undistortPoints takes the criteria
+    if iterate is not None:
+        out = iterate(src, K, dist, None, K, _UNDISTORT_CRITERIA)
+    else:
+        out = cv2.undistortPoints(src, K, dist, None, None, K, _UNDISTORT_CRITERIA)
+    return out.reshape(-1, 2)
 
 
 def _fit_lines(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -303,8 +327,7 @@ class AprilTagFeatureExtractor(FeatureExtractor):
             criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
             quads = cv2.cornerSubPix(gray, flat, (w, w), (-1, -1), criteria).reshape(-1, 4, 2).astype(float)
         if c.undistort is not None:
-            flat = quads.reshape(-1, 1, 2)
-            quads = cv2.undistortPoints(flat, self._K, self._dist, P=self._K).reshape(-1, 4, 2)
+            quads = undistort_pixels(quads.reshape(-1, 2), self._K, self._dist).reshape(-1, 4, 2)
         ids = ids.ravel().astype(int)
         unique, counts = np.unique(ids, return_counts=True)
         once = set(unique[counts == 1].tolist())
