@@ -115,3 +115,26 @@ def test_reproduce_and_plot_are_commands(capsys):
     for command in ("reproduce", "plot"):
         assert main([command, "--help"]) == 0
         assert "usage: uvservo " + command in capsys.readouterr().out
+
+
+def test_the_header_echoes_the_set_values_and_the_summary_keeps_one_unit_per_quantity(tmp_path, capsys):
+    import re
+
+    code = main(["run", str(_config(tmp_path)), "--set", "run.progress=false", "--set", "control.gain=0.3"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    lines = out.splitlines()
+    assert lines[0].startswith("uvservo run ")
+    assert "  --set           run.progress=false" in lines[1:3] and "  --set           control.gain=0.3" in lines[1:3]
+    summary = {line[2:17].strip(): line[17:] for line in lines if line.startswith("  ")}
+    assert summary["position error"].endswith(" mm") and summary["max retreat"].endswith(" mm")
+    assert summary["rotation error"].endswith(" deg") and " px" in summary["image error"]
+    assert not re.search(r"\d m\b", out)  # no length in metres beside the millimetres
+
+
+def test_list_follows_the_table_of_kinds(capsys):
+    from uvservo.kinds import KINDS
+
+    assert main(["list"]) == 0
+    headers = [line[:-1] for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")]
+    assert headers == [k.kind for k in KINDS]

@@ -134,3 +134,35 @@ def test_rundata_and_the_pure_helpers():
     run = RunData.from_record(uvservo.Pipeline.from_config(config).run(config.scenario), "B")
     assert run.steps == 4 and run.has_truth
     assert "least-squares" in run.title() and "beta = 0.5" in run.title()
+
+
+def _outside(fig) -> list[str]:
+    """The axis labels and axes that leave the figure (drawn once to measure)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    out = []
+    for i, ax in enumerate(fig.axes):
+        for axis in (ax.xaxis, ax.yaxis):
+            label = axis.label
+            if label.get_text():
+                b = label.get_window_extent(renderer)
+                if b.x0 < 0 or b.x1 > W or b.y0 < 0 or b.y1 > H:
+                    out.append(f"axes {i}: '{label.get_text()}' at {b}")
+        b = ax.get_tightbbox(renderer)
+        if b.x0 < -1 or b.x1 > W + 1:
+            out.append(f"axes {i}: tick labels at x {b.x0:.0f} .. {b.x1:.0f} of {W:.0f}")
+    return out
+
+
+@pytest.mark.parametrize("config, sets", [
+    ("trifocal_b.toml", ["run.record_reference_jacobian=true", "run.record_jacobian=true"]),
+    ("ibvs_translation_b.toml", []),
+])
+def test_no_axis_label_of_plot_run_s_figures_is_clipped(config, sets):
+    from uvservo.plotting import joint_velocity_figure, nu_figure, run_figure
+
+    cfg = uvservo.load_config(EXAMPLES / config, ["run.progress=false", "run.max_iterations=12", *sets])
+    run = RunData.from_record(uvservo.Pipeline.from_config(cfg).run(cfg.scenario), "B")
+    for fig in (run_figure(run), joint_velocity_figure(run), nu_figure([run])):
+        assert _outside(fig) == []

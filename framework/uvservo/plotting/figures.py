@@ -233,7 +233,7 @@ def run_figure(run: RunData, title: str | None = None):
 
 def joint_velocity_figure(run: RunData, title: str | None = None):
     """Commanded joint velocities (rad/s) per iteration."""
-    fig = new_figure(8.0, 4.5)
+    fig = new_figure(8.0, 4.5, left=0.12)  # room for the tick labels (-0.025) and the y-label
     ax = fig.add_subplot(1, 1, 1)
     qdot = run.arrays.get("qdot")
     ax.set_xlabel("iteration k")
