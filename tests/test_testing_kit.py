@@ -25,6 +25,55 @@ class NoLimits(FreeCamera):
         self._q = self._q + np.asarray(qdot) * dt
 
 
+class FirstJointLimited(FreeCamera):
+    """Checks the first joint's limits only."""
+
+    def apply_velocity(self, qdot, dt):
+        q = self._q + np.asarray(qdot) * dt
+        self._check(np.r_[q[:1], np.zeros(5)], "the command")
+        self._q = q
+
+
+class NoLowerLimits(FreeCamera):
+    """Checks the upper limits only."""
+
+    def apply_velocity(self, qdot, dt):
+        q = self._q + np.asarray(qdot) * dt
+        self._check(np.maximum(q, 0.0), "the command")
+        self._q = q
+
+
+class BlindCapture(Pinhole):
+    """Promises points but reports every one missing."""
+
+    def capture(self):
+        obs = super().capture()
+        return type(obs)(image_size=obs.image_size, points=np.full_like(obs.points, np.nan), ids=obs.ids)
+
+
+class NaNConstrain(Proportional):
+    def constrain(self, q, qdot, joint_limits, dt):
+        return np.full_like(qdot, np.nan)
+
+
+class ShortConstrain(Proportional):
+    def constrain(self, q, qdot, joint_limits, dt):
+        return qdot[:-1]
+
+
+class ClosesOnce(Proportional):
+    def close(self):
+        if getattr(self, "_closed", False):
+            raise RuntimeError("already closed")
+        self._closed = True
+
+
+class NeedsDriver(Proportional):
+    """A law that takes a runtime resource, as a hardware component does."""
+
+    required_resources = ("driver",)
+
+
 class SeesBehind(Pinhole):
     def render(self, T_world_cam, scene):
         obs = super().render(T_world_cam, scene)
@@ -85,7 +134,13 @@ class LooseConfigLaw(Proportional):
     "kind, cls, check",
     [
         ("robots", IgnoresDt, testing.check_robot_velocity_integration),
-        ("robots", NoLimits, testing.check_robot_joint_limit),
+        ("robots", NoLimits, testing.check_robot_joint_limits),
+        ("robots", FirstJointLimited, testing.check_robot_joint_limits),
+        ("robots", NoLowerLimits, testing.check_robot_joint_limits),
+        ("cameras", BlindCapture, testing.check_camera_capture),
+        ("control_laws", NaNConstrain, testing.check_control_constrain),
+        ("control_laws", ShortConstrain, testing.check_control_constrain),
+        ("control_laws", ClosesOnce, testing.check_close),
         ("cameras", SeesBehind, testing.check_camera_projection),
         ("cameras", Unseeded, testing.check_camera_deterministic),
         ("projective_features", FlipsSign, testing.check_feature_continuity),
@@ -149,3 +204,45 @@ def test_a_failed_interface_check_is_reported_once(kind, component, check):
     else:
         with pytest.raises(pytest.skip.Exception, match="failed check_interface"):
             check(kind, component)
+
+
+def test_a_component_that_needs_a_resource_is_built_with_the_kits_and_named_without_it():
+    with pytest.raises(testing.MissingResourceError, match=r"NeedsDriver needs the runtime resource\(s\) 'driver'"):
+        testing.check_component("control_law", NeedsDriver)
+    drivers = []
+    testing.check_component("control_law", NeedsDriver, resources=lambda: {"driver": drivers.append(1) or object()})
+    assert len(drivers) == len(testing.component_checks("control_law")) - 2  # every check but the two that build nothing
+    testing.check_component("control_law", NeedsDriver, resources={"driver": object(), "unused": 1})
+
+
+@testing.parametrize_with_checks([("control_laws", "needs-driver", NeedsDriver)])
+def test_without_its_resource_a_components_checks_are_skipped_naming_it(kind, component, check):
+    with pytest.raises(pytest.skip.Exception, match=r"NeedsDriver needs the runtime resource\(s\) 'driver'"):
+        check(kind, component)
+
+
+@testing.parametrize_with_checks([("control_laws", "needs-driver", NeedsDriver)], resources={"driver": object()})
+def test_with_its_resource_a_components_checks_run(kind, component, check):
+    check(kind, component)
+
+
+def test_test_ids_name_the_kind_the_component_and_the_check():
+    from uvservo.kinds import kind_of
+
+    assert testing.check_id(kind_of("robots"), "puma560", testing.check_robot_joint_limits) == "robot-puma560-joint_limits"
+    mark = testing.parametrize_with_checks([("estimator", "broyden", Broyden), ("control", Proportional)])
+    ids = mark.kwargs["ids"]
+    assert "jacobian_estimator-broyden-reset" in ids and "control_law-ProportionalControlLaw-constrain" in ids
+    assert "jacobian_estimator-broyden-interface" in ids and len(set(ids)) == len(ids)
+    registered = testing.parametrize_with_checks().kwargs["ids"]
+    assert "robot-puma560-joint_limits" in registered and "control_law-proportional-constrain" in registered
+
+
+def test_the_check_table_is_derived_from_the_one_table_of_kinds():
+    from uvservo.kinds import KINDS
+
+    assert list(testing.CHECKS) == list(KINDS)
+    for kind in KINDS:
+        names = [c.__name__ for c in testing.component_checks(kind)]
+        assert names[:5] == ["check_interface", "check_config_model", "check_default_construction",
+                             "check_unknown_parameter_rejected", "check_close"], kind

@@ -124,6 +124,11 @@ class CalibratedJacobianEstimator(RunSizedJacobianEstimator):
         self._T_flange_cam = make_transform(euler_xyz_deg(c.camera_rotation_deg), c.camera_translation_m)
         self._cVe = twist_transform(invert_transform(self._T_flange_cam))
 
+    @property
+    def n_joints(self) -> int:
+        """The joints of the kinematic model: a run must have as many."""
+        return self.model.n_joints
+
     def _clear(self) -> None:
         """Forget the run's samples (subclasses extend it)."""
         self._q: np.ndarray | None = None
