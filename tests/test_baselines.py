@@ -76,7 +76,7 @@ def test_describe_names_the_calibration():
         cls = uvservo.load(kind, name)
         assumed = [f for f, field in cls.Config.model_fields.items() if "calibration assumed" in (field.description or "")]
         expected = {"pose": {"focal_length_px", "principal_point_px", "model_points_m"}}.get(
-            name, {"kinematic_model", "camera_translation_m", "camera_rotation_deg"}
+            name, {"kinematic_model", "urdf", "base_link", "ee_link", "camera_translation_m", "camera_rotation_deg"}
         )
         assert expected <= set(assumed), (name, assumed)
 
@@ -325,3 +325,67 @@ def test_pose_needs_four_visible_points():
 def test_estimated_depth_variant_passes_the_conformance_kit():
     check_component("jacobian_estimator", (uvservo.load("jacobian_estimator", "calibrated-ibvs"), {"depth": "estimated"}))
 
+
+
+# ------------------------------------------------------------------ the kinematic model: the PUMA's DH table or a URDF
+
+
+def test_a_urdf_selects_the_urdf_chain_and_its_joints():
+    pytest.importorskip("pybullet_data")
+    est = make("jacobian_estimator", "calibrated-ibvs", urdf="franka_panda/panda.urdf", ee_link="panda_hand")
+    assert est.config.kinematic_model == "urdf" and est.model.n_joints == 7
+    est.reset(7, 12)
+    with pytest.raises(ValueError, match=r"kinematic model 'urdf' \(franka_panda/panda.urdf, panda_link0..panda_hand\) has 7"):
+        est.reset(6, 12)
+
+
+def test_the_pumas_own_urdf_gives_the_baselines_the_dh_models_jacobian(tmp_path):
+    from uvservo_plugins._pybullet_world import dh_urdf
+
+    robot = make("robot", "puma560")
+    path = tmp_path / "puma560.urdf"
+    path.write_text(dh_urdf(np.array(PUMA560_DH), robot.joint_limits, np.eye(4)))
+    rng = np.random.default_rng(3)
+    for name in ("calibrated-ibvs", "pbvs"):
+        dh = make("jacobian_estimator", name)
+        urdf = make("jacobian_estimator", name, urdf=str(path), base_link="base", ee_link="link6")
+        for q in rng.uniform(*robot.joint_limits.T, (5, 6)):
+            np.testing.assert_allclose(urdf.camera_pose(q), dh.camera_pose(q), atol=1e-11)
+            np.testing.assert_allclose(urdf.camera_jacobian(q), dh.camera_jacobian(q), atol=1e-11)
+
+
+def test_a_urdf_camera_jacobian_is_the_derivative_of_its_camera_pose():
+    pytest.importorskip("pybullet_data")
+    est = make("jacobian_estimator", "pbvs", urdf="kuka_iiwa/model.urdf", camera_translation_m=(0.02, 0.0, 0.05))
+    q = np.radians([10.0, -20.0, 30.0, -40.0, 50.0, -60.0, 70.0])
+    J, h = est.camera_jacobian(q), 1e-6
+    for j in range(7):
+        dq = np.zeros(7)
+        dq[j] = h
+        np.testing.assert_allclose(
+            twist_of(invert_transform(est.camera_pose(q - dq)) @ est.camera_pose(q + dq), 2 * h), J[:, j], atol=1e-6
+        )
+
+
+@pytest.mark.parametrize(
+    "params, words",
+    [
+        ({"kinematic_model": "puma560", "urdf": "kuka_iiwa/model.urdf"}, ["urdf describe a URDF chain", "'puma560'"]),
+        ({"kinematic_model": "puma560", "ee_link": "link6"}, ["ee_link describe a URDF chain"]),
+        ({"kinematic_model": "urdf"}, ["kinematic_model = 'urdf' needs urdf"]),
+        ({"urdf": "no_such_arm.urdf"}, ["urdf 'no_such_arm.urdf'", "not found"]),
+        ({"urdf": "kuka_iiwa/model.urdf", "ee_link": "hand"}, ["ee_link 'hand' is not a link", "lbr_iiwa_link_7"]),
+        ({"urdf": "franka_panda/panda.urdf"}, ["branches", "panda_leftfinger", "give ee_link"]),
+    ],
+)
+def test_an_invalid_kinematic_model_is_a_config_error_naming_it(params, words):
+    pytest.importorskip("pybullet_data")
+    with pytest.raises(ConfigError) as err:
+        make("jacobian_estimator", "calibrated-ibvs", **params)
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_the_urdf_chains_are_kit_conformant():
+    pytest.importorskip("pybullet_data")
+    check_component("jacobian_estimator", (uvservo.load("jacobian_estimator", "pbvs"), {"urdf": "kuka_iiwa/model.urdf"}))
