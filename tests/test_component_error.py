@@ -63,7 +63,7 @@ def test_a_bug_while_teaching_is_a_component_error_too():
 
     rec = make_pipeline(feature=BrokenStart()).run(B)
     assert rec.status == "component_error"
-    assert rec.reason == "teaching: RuntimeError: bad frame"
+    assert rec.reason == "teaching: RuntimeError: bad frame (raised in the projective feature BrokenStart.start)"
     assert rec.iterations == 0
 
 

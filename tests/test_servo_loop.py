@@ -83,9 +83,9 @@ def _run_with_fault(exc, fail_at=15):
     servo = pipe.servo()
     original_run = servo.run
 
-    def run(teaching, record=None, on_step=None):
+    def run(teaching, on_step=None):
         feature.armed = True  # fail during the loop, not while teaching
-        return original_run(teaching, record, on_step)
+        return original_run(teaching, on_step=on_step)
 
     servo.run = run
     pipe.servo = lambda: servo
@@ -125,8 +125,9 @@ def test_nan_command_is_never_sent():
     pipe = make_pipeline(control=NaNControl())
     log = CommandLog(pipe.robot)
     rec = pipe.run(B)
-    assert rec.status == "degenerate_geometry"
-    assert "non-finite" in rec.reason
+    assert rec.status == "component_error"  # the law's fault, not the scene's
+    assert "the control law NaNControl returned from velocity()" in rec.reason
+    assert "NaN at 6 of its 6 elements" in rec.reason and "expected a finite joint velocity of shape (6,)" in rec.reason
     assert all(np.all(np.isfinite(c)) for c in log.commands)
     assert np.allclose(log.commands[-1], 0.0)
 

@@ -40,9 +40,14 @@ _EVENTS = ("explorations", "declined_explorations")
 _TAUGHT = ("s_desired", "q_start", "q_desired", "points_initial", "points_desired", "ids")
 
 
-@dataclass
+@dataclass(slots=True)
 class ServoRecord:
     """What a servo run did, as the loop saw it.
+
+    It holds no ground truth and cannot be given any: its fields are fixed
+    (``__slots__``), so nothing the loop or a component sets on it can carry
+    a pose, a scene or IK. A simulation keeps the truth in its own objects
+    and merges it afterwards (:class:`uvservo.sim.RunRecord`).
 
     Per-step lists (one entry per observed step ``k``, all of equal length):
     ``t_s``, the loop time ``k dt``; ``q (n,)``; ``s (M,)``; ``s_goal (M,)``,
@@ -56,7 +61,9 @@ class ServoRecord:
     Values a step did not reach are NaN. Events: ``explorations``, the steps
     at which exploratory motions ran. Taught: ``q_start`` and ``q_desired``, the joint
     angles read where the start and the goal were shown; the points of both
-    views; ``s_desired``; ``ids`` of the points.
+    views; ``s_desired``; ``ids`` of the points. ``config``: the resolved
+    configuration of the run (every component's parameters, the scenario
+    and the run settings), on hardware as in simulation.
     """
 
     status: str = "max_iterations"
@@ -105,7 +112,13 @@ class ServoRecord:
 
     @property
     def final_image_error_px(self) -> float:
-        """Largest distance of a point from its desired position at the last step."""
+        """Largest distance, px, of a point from its desired position in the last view alone.
+
+        The convergence test (and the status line) judges instead the robust
+        mean of the last ``settle_steps`` views, which the reason of a
+        converged run gives; with image noise the two differ by about the
+        noise of one view.
+        """
         if not self.points or self.points_desired is None:
             return float("nan")
         d = np.linalg.norm(self.points[-1] - self.points_desired, axis=1)

@@ -9,46 +9,34 @@ person with a teach pendant) does not matter.
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import time
-import traceback
-from collections import deque
 from dataclasses import dataclass
-from typing import Callable, TypeVar
+from typing import Any, Callable
 
 import numpy as np
 
 from uvservo.config import RunConfig
-from uvservo.errors import ConfigError, DegenerateGeometryError, LostFeaturesError, ServoFault, SingularJacobianError
+from uvservo.errors import DegenerateGeometryError, LostFeaturesError
 from uvservo.estimation.exploratory import jacobian_error
-from uvservo.interfaces import INTERFACES, Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
+from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
 from uvservo.record import ServoRecord
 
+from .blend import goal_jacobian_blend
+from .contracts import command_fault, feature_fault, is_finite_vector
+from .ending import ending_for
 from .exploration import Explorer
-from .whitening import FeatureWhitening
 from .noise import Settings, dither_noise, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
+from .safety import check_roles, deferred_signals, describe_component, guarded
+from .safety import _deliver, _stop
 from .schedule import goal_schedule
 from .sensing import Sensing
 from .stopping import StopRules
+from .triggers import EXPLORE, exploration_policy
+from .whitening import FeatureWhitening
 
-__all__ = ["Servo", "Teaching", "guarded", "check_roles", "ROLES"]
-
-log = logging.getLogger("uvservo.servo")
-
-#: servo role -> interface
-ROLES: dict[str, type] = {
-    "robot": Robot,
-    "camera": Camera,
-    "extractor": FeatureExtractor,
-    "feature": ProjectiveFeature,
-    "estimator": JacobianEstimator,
-    "control": ControlLaw,
-}
-assert set(ROLES.values()) == set(INTERFACES.values())
-
-T = TypeVar("T")
+__all__ = ["Servo", "Teaching", "StartView"]
 
 #: views drawn per teaching view for the feature covariance when the image error depends on the pose
 _POSE_NOISE_DRAWS = 40
@@ -109,47 +97,6 @@ class StartView:
     settings: Settings
 
 
-def check_roles(owner: str, **parts) -> None:
-    """Raise ConfigError unless every part implements its role's interface (:data:`ROLES`)."""
-    for role, obj in parts.items():
-        if not isinstance(obj, ROLES[role]):
-            raise ConfigError(
-                f"{owner} {role} must be a uvservo.interfaces.{ROLES[role].__name__}, got {type(obj).__name__}"
-            )
-
-
-def guarded(record: ServoRecord, robot: Robot, fn: Callable[[], T], during: str | None = None) -> tuple[bool, T | None]:
-    """Run ``fn()``; on a fault, Ctrl-C or a component's unexpected error, stop the robot and record why.
-
-    Returns ``(True, value)`` on success and ``(False, None)`` when the run
-    ended; ``record.status`` then says why (``component_error`` with the
-    traceback for an unexpected exception). ``during`` names the phase in
-    the reason (e.g. ``"teaching"``).
-    """
-    prefix = f"{during}: " if during else ""
-    try:
-        return True, fn()
-    except ServoFault as fault:
-        record.status, record.reason = fault.status, f"{prefix}{fault}"
-    except KeyboardInterrupt:
-        record.status, record.reason = "interrupted", "interrupted by the user" + (f" while {during}" if during else "")
-    except Exception as err:  # a component's bug must not lose the record
-        record.status, record.reason = "component_error", f"{prefix}{type(err).__name__}: {err}"
-        record.traceback = traceback.format_exc()
-        log.error("component error%s", f" while {during}" if during else "", exc_info=True)
-    safe_stop(robot, record)
-    return False, None
-
-
-def safe_stop(robot: Robot, record: ServoRecord) -> None:
-    """Command zero velocity; a robot that fails to stop is recorded, not raised."""
-    try:
-        robot.stop()
-    except Exception as err:
-        record.reason += f"; stopping the robot failed: {type(err).__name__}: {err}"
-        log.error("robot.stop() failed", exc_info=True)
-
-
 class Servo:
     """The loop over six components.
 
@@ -159,6 +106,12 @@ class Servo:
         Instances of the six interfaces.
     run : RunConfig, optional
         Loop settings (iterations, tolerance, teaching, exploration, ...).
+    config : dict, optional
+        The resolved configuration the records of :meth:`run` carry
+        (:meth:`uvservo.Pipeline.servo` gives every component's parameters,
+        the scenario and the run settings).
+    names : dict, optional
+        Registry names of the components by role, for messages.
 
     Use it as on hardware: stand the robot at the start and call
     :meth:`teach_start`; bring it to the goal and call :meth:`teach_goal`;
@@ -174,13 +127,27 @@ class Servo:
         estimator: JacobianEstimator,
         control: ControlLaw,
         run: RunConfig | None = None,
+        config: dict[str, Any] | None = None,
+        names: dict[str, str] | None = None,
     ):
         check_roles("Servo", robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
         self.robot, self.camera, self.extractor = robot, camera, extractor
         self.feature, self.estimator, self.control = feature, estimator, control
         self.run_config = run or RunConfig()
+        self.config = config
+        self.names = dict(names or {})
         self.sensing = Sensing(camera, extractor)
         self.explorer = Explorer(robot, self.run_config)
+
+    @property
+    def components(self) -> dict[str, Any]:
+        """The six components by role."""
+        return dict(robot=self.robot, camera=self.camera, extractor=self.extractor, feature=self.feature,
+                    estimator=self.estimator, control=self.control)
+
+    def describe(self, role: str) -> str:
+        """How messages name the component of ``role``: ``"the control law 'proportional' (ProportionalControlLaw)"``."""
+        return describe_component(role, getattr(self, role), self.names.get(role))
 
     # ------------------------------------------------------------ teaching
     def teach_start(self) -> StartView:
@@ -223,6 +190,8 @@ class Servo:
         auxiliary = self.explorer.views(still, self.run_config.teach_baseline_rad)
         feature = self.feature
         s_desired = np.asarray(feature.start(start.points, points_desired, auxiliary), dtype=float)
+        if s_desired.ndim != 1 or not np.isfinite(s_desired).all():
+            raise feature_fault(s_desired, ("M",), self.describe("feature"), "start")
         noise = np.zeros_like(s_desired)
         whitening = None
         if settings.noise_px > 0:
@@ -257,7 +226,7 @@ class Servo:
         else:
             samples: list[tuple[np.ndarray, np.ndarray]] = []
             J_desired = self.explorer.jacobian(
-                lambda: to_loop(feature.compute(start.points, self.sensing.points(), points_desired)),
+                lambda: to_loop(self._checked(feature.compute(start.points, self.sensing.points(), points_desired), s_desired.shape)),
                 on_sample=lambda q, s: samples.append((q, s)),
             )
             goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
@@ -266,37 +235,60 @@ class Servo:
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
         )
 
-    # ------------------------------------------------------------ the loop
-    def run(
-        self,
-        teaching: Teaching,
-        record: ServoRecord | None = None,
-        on_step: Callable[[int], None] | None = None,
-    ) -> ServoRecord:
-        """Servo from where the robot stands to the taught goal.
+    def _checked(self, s, shape: tuple[int, ...]) -> np.ndarray:
+        """``s`` when it is a finite feature vector of ``shape``; else the feature's fault."""
+        if not is_finite_vector(s, shape[0]):
+            raise feature_fault(s, shape, self.describe("feature"))
+        return s
 
-        ``on_step(k)`` is called once per observed step, after sensing (a
-        simulation records its ground truth there). Faults (lost points,
-        degenerate geometry, a singular Jacobian, a joint limit) stop the
-        robot with zero velocity and end the run with the matching status;
-        Ctrl-C ends it as ``interrupted``; any other exception of a component
-        as ``component_error``, with the traceback in the record and the log.
+    # ------------------------------------------------------------ the loop
+    def run(self, teaching: Teaching, on_step: Callable[[int, ServoRecord], None] | None = None) -> ServoRecord:
+        """Servo from where the robot stands to the taught goal; the record of what the loop saw.
+
+        The record is a new :class:`~uvservo.record.ServoRecord`, carrying
+        :attr:`config`: the loop writes nothing else, and holds no ground
+        truth. ``on_step(k, record)`` is called once per observed step,
+        after sensing (a simulation records its ground truth there, in its
+        own objects). Faults (lost points, degenerate geometry, a singular
+        Jacobian, a joint limit) stop the robot with zero velocity and end
+        the run with the matching status; Ctrl-C ends it as ``interrupted``;
+        any other exception of a component (``SystemExit`` too), or a
+        component returning what its interface does not allow, as
+        ``component_error``, with the traceback in the record and the log.
+        Whatever ends the run, the robot is stopped (signals wait while it
+        stops) and the record is returned.
+
+        Raises
+        ------
+        ConfigError
+            A component found at the run's start that its parameters do not
+            fit the run (e.g. one desired depth per point); the robot is
+            stopped first.
         """
-        record = record if record is not None else ServoRecord()
+        record = ServoRecord(config=self.config)
         record.q_start, record.q_desired = teaching.q_start, teaching.q_desired
         record.points_initial, record.points_desired = teaching.points_initial, teaching.points_desired
         record.ids, record.s_desired = teaching.ids, teaching.s_desired
         record.noise_px = teaching.settings.noise_px
         record.settings = dataclasses.asdict(teaching.settings)
-        progress = Progress.on_terminal(self.run_config.max_iterations, self.run_config.progress)
+        rc = self.run_config
+        progress = Progress.on_terminal(rc.max_iterations, rc.progress, teaching.settings.settle_steps)
+        ok = False
         try:
-            if guarded(record, self.robot, lambda: self._loop(teaching, record, on_step, progress))[0]:
-                safe_stop(self.robot, record)
+            ok = guarded(record, self.robot, lambda: self._loop(teaching, record, on_step, progress),
+                         components=self.components)[0]
         finally:
-            if progress:
-                progress.done()
-            _align_steps(record, self.robot.n_joints, self.run_config)
-            record.exploratory_travel_rad = self.explorer.travel_rad
+            # the normal end's stop and the record's last entries; a signal waits until they are done
+            with deferred_signals() as deferred:
+                try:
+                    if ok:
+                        _stop(self.robot, record)
+                finally:
+                    if progress:
+                        progress.done()
+                    _align_steps(record, self.robot.n_joints, rc)
+                    record.exploratory_travel_rad = self.explorer.travel_rad
+            _deliver(deferred, record)
         return record
 
     def _loop(self, teaching: Teaching, record: ServoRecord, on_step, progress) -> None:
@@ -306,30 +298,29 @@ class Servo:
         limits = robot.joint_limits
         estimator.reset(n, s_d.shape[0])
         estimator.set_noise(teaching.feature_noise)
-        if teaching.goal_samples is not None and hasattr(estimator, "add_reference_samples"):
-            estimator.add_reference_samples(*teaching.goal_samples)
-        stop = StopRules(rc, teaching.settings.tolerance_px, teaching.settings.settle_steps)
-        previous = np.inf
-        best, since_best = np.inf, 0
+        if teaching.goal_samples is not None:
+            # an interface method with a default; an estimator built on an older interface may lack it
+            add_reference_samples = getattr(estimator, "add_reference_samples", None)
+            if add_reference_samples is not None:
+                add_reference_samples(*teaching.goal_samples)
+        settings = teaching.settings
+        stop = StopRules(rc, settings.tolerance_px, settings.settle_steps)
+        analytic = estimator.analytic
+        explore = exploration_policy(rc, analytic)
+        blend = goal_jacobian_blend(rc, settings.frame_noise_px, analytic)
+        ending = ending_for(settings)
 
         to_loop = teaching.loop_features
 
         def measure() -> np.ndarray:
-            return to_loop(feature.compute(p_i, sensing.points(), p_d))
+            return to_loop(self._checked(feature.compute(p_i, sensing.points(), p_d), s_d.shape))
 
         goal = goal_schedule(feature, p_i, p_d, s_d, rc)
         # read once: neither changes during a run, and attribute reads add up at every step
         dt, control, explorer = rc.dt_s, self.control, self.explorer
-        analytic, whitened = estimator.analytic, teaching.whitening is not None
-        grow_explore, stall_steps, cap = rc.explore_on_error_growth, rc.explore_on_stall_steps, rc.max_explorations
+        whitened = teaching.whitening is not None
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
-        # with noise that changes between frames the robot jitters about the goal: converged, it ends at the
-        # mean of the poses of the views the convergence test averaged (the mean view is seen from there, to
-        # first order, and it is a convex combination of poses visited, so within the joint limits)
-        settle = teaching.settings.settle_steps if teaching.settings.frame_noise_px > 0 else 1
-        blend_px = rc.goal_jacobian_px if teaching.settings.frame_noise_px > 0 and not analytic else None
-        recent: deque[np.ndarray] = deque(maxlen=settle)
         settled: tuple[str, str] | None = None
         for k in range(rc.max_iterations + 2):
             t0 = time.perf_counter()
@@ -339,20 +330,16 @@ class Servo:
             record.q.append(q)
             record.points.append(points)
             if on_step is not None:
-                on_step(k)
+                on_step(k, record)
             s = feature.compute(p_i, points, p_d)
             record.inliers.append(feature.last_inliers)  # None: every visible point (filled in at the end)
-            if s.shape != s_d.shape:
-                raise DegenerateGeometryError(
-                    f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
-                )
+            if not isinstance(s, np.ndarray) or s.shape != s_d.shape:
+                raise feature_fault(s, s_d.shape, self.describe("feature"))
             e = s - s_d
             ee = float(e @ e)
             # e . e is finite exactly when s is (s_desired is), unless it overflows: then the elementwise test decides
             if not math.isfinite(ee) and not np.isfinite(s).all():
-                raise DegenerateGeometryError(
-                    f"feature vector is not finite or changed shape (expected {s_d.shape}, got {s.shape})"
-                )
+                raise feature_fault(s, s_d.shape, self.describe("feature"))
             record.s.append(s)
             record.error.append(e)
             enorm = math.sqrt(ee)
@@ -362,35 +349,26 @@ class Servo:
             if settled is not None:
                 record.status, record.reason = settled
                 return
-            if settle > 1:
-                recent.append(q)
+            ending.observe(q)
             ended = stop.check(k, enorm, points, p_d, goal.done)
             if progress:
                 progress.show(k, enorm, stop.image_error_px)
-            if ended and ended[0] == "converged" and settle > 1:
-                settled = ended[0], f"{ended[1]}; ended at the mean of their {settle} poses"
-                qdot = (np.mean(recent, axis=0) - q) / dt
+            if ended:
+                final = ending.final_command(ended, q, dt)
+                if final is None:
+                    record.status, record.reason = ended
+                    return
+                qdot, settled = final
                 robot.apply_velocity(qdot, dt)
                 record.qdot.append(qdot)
                 record.iterations += 1
                 record.step_time_s.append(time.perf_counter() - t0)
                 continue
-            if ended:
-                record.status, record.reason = ended
-                return
             s_loop = to_loop(s) if whitened else s
             estimator.update(q, s_loop)
-            grew = grow_explore and k > 0 and enorm > previous
-            previous = enorm
-            if enorm < 0.95 * best:
-                best, since_best = enorm, 0
-            else:
-                since_best += 1
-            stalled = stall_steps is not None and since_best >= stall_steps
-            if stalled:
-                since_best = 0
-            if not analytic and (grew or stalled or estimator.needs_exploration(q)):
-                if cap is None or len(record.explorations) < cap:
+            decision = explore.decide(k, enorm, estimator, q, len(record.explorations))
+            if decision is not None:
+                if decision == EXPLORE:
                     J_r = explorer.jacobian(measure, on_sample=estimator.update)
                     estimator.initialize(q, s_loop, J_r)
                     record.explorations.append(k)
@@ -405,29 +383,18 @@ class Servo:
                 target = s_desired_loop
             else:
                 target = to_loop(s_target) if whitened else s_target
-            if blend_px is not None and goal.done:
-                # near the goal the robot's steps are small and their differences mostly noise, while J_desired
-                # was measured there with averaged frames: the law leans on it, entirely at the tolerance
-                w = (blend_px - stop.image_error_px) / max(blend_px - stop.tolerance_px, 1e-12)
-                if w > 0.0:
-                    w = min(w, 1.0)
-                    J = w * J_d + (1.0 - w) * J
+            if blend is not None and goal.done:
+                J = blend(J, J_d, stop.image_error_px, stop.tolerance_px)
             qdot = control.velocity(s_loop, target, J, J_d)
-            if _is_command(qdot, n):
-                qdot = control.constrain(q, qdot, limits, dt)
-            if not _is_command(qdot, n):
-                raise SingularJacobianError(f"the control law returned a non-finite or mis-shaped command {qdot!r}")
+            if not is_finite_vector(qdot, n):
+                raise command_fault(qdot, n, self.describe("control"), "velocity", J, J_d, self.describe("estimator"))
+            qdot = control.constrain(q, qdot, limits, dt)
+            if not is_finite_vector(qdot, n):
+                raise command_fault(qdot, n, self.describe("control"), "constrain")
             robot.apply_velocity(qdot, dt)
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
-
-
-def _is_command(qdot: np.ndarray, n: int) -> bool:
-    """Whether ``qdot`` is a finite ``(n,)`` array (``qdot . qdot`` finite; the elementwise test if it overflows)."""
-    if qdot.shape != (n,):
-        return False
-    return math.isfinite(float(qdot @ qdot)) or bool(np.isfinite(qdot).all())
 
 
 def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:

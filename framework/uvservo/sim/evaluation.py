@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -56,9 +56,23 @@ def path_length_m(T_world_cam) -> float:
 
 @dataclass(repr=False)
 class RunRecord(ServoRecord):
-    """A simulated run: the loop's record, and beside it the simulation's ground truth."""
+    """A simulated run: the loop's record, and beside it the simulation's ground truth.
+
+    Built after the fact (:meth:`merge`): the loop writes a
+    :class:`~uvservo.record.ServoRecord`, which has no place for truth, and
+    the simulation keeps the truth in its own :class:`GroundTruth`.
+    """
 
     truth: GroundTruth = field(default_factory=GroundTruth)
+
+    @classmethod
+    def merge(cls, loop: ServoRecord, truth: GroundTruth, config: dict[str, Any] | None = None) -> "RunRecord":
+        """The loop's record ``loop`` (its lists shared, not copied) with ``truth`` beside it; ``config``
+        replaces the loop's when given."""
+        values = {f.name: getattr(loop, f.name) for f in fields(ServoRecord)}
+        if config is not None:
+            values["config"] = config
+        return cls(**values, truth=truth)
 
     # ground truth, read through
     @property

@@ -5,9 +5,10 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from uvservo.config import ScenarioConfig
+from uvservo.record import ServoRecord
 from uvservo.servo import Servo, Teaching, guarded
 
-from .evaluation import RunRecord
+from .evaluation import GroundTruth, RunRecord
 from .interfaces import Scene
 from .world import World
 
@@ -19,33 +20,38 @@ def simulate(
     scenario: ScenarioConfig | None = None,
     scene: Scene | None = None,
     config: dict[str, Any] | None = None,
-    observers: Sequence[Callable[[int, Servo, World, RunRecord], None]] = (),
+    observers: Sequence[Callable[[int, Servo, World, ServoRecord], None]] = (),
 ) -> RunRecord:
     """Run ``servo`` in simulation on ``scenario`` and evaluate it against ground truth.
 
     The world places the robot at its start and the target, solves IK for
     the goal, and does what a person does on hardware: stands the robot at
     the start to show it the initial view, at the goal to teach it, and back
-    at the start. The loop then servos on its own; the world records the true
-    camera pose at every step beside the loop's record.
+    at the start. The loop then servos on its own and writes its own record,
+    which has no place for truth; the simulation keeps the true camera pose
+    of every step in its own :class:`~uvservo.sim.GroundTruth` and merges it
+    in afterwards.
 
-    ``config`` is the resolved configuration written into the record;
-    ``observers`` are called as ``observer(k, servo, world, record)`` at every
-    observed step, after the ground truth is recorded (to save images, say:
-    ``servo.sensing.last_observation`` is what the camera gave).
+    ``config`` is the resolved configuration written into the record (the
+    servo's own when None); ``observers`` are called as
+    ``observer(k, servo, world, record)`` at every observed step, after the
+    ground truth is recorded, with the loop's record so far (to save images,
+    say: ``servo.sensing.last_observation`` is what the camera gave).
     """
     scenario = scenario or ScenarioConfig()
+    config = config if config is not None else servo.config
     robot = servo.robot
     world = World(robot, servo.camera)
-    record = RunRecord(config=config)
-    truth = record.truth
-    ok, goal = guarded(record, robot, lambda: world.set_scenario(scenario, scene), "teaching")
+    truth = GroundTruth()
+    early = ServoRecord(config=config)  # the record of a run that ends at teaching
+    components = servo.components
+    ok, goal = guarded(early, robot, lambda: world.set_scenario(scenario, scene), "teaching", components=components)
     if world.scene is not None:
         truth.target_world = world.scene.points_world
     if not ok:
-        return record
+        return RunRecord.merge(early, truth)
     truth.T_world_cam_desired = goal.T_world_cam_desired
-    record.q_start = goal.q_start
+    early.q_start = goal.q_start
     servo.camera.reseed(servo.run_config.seed)
 
     def teach() -> Teaching:
@@ -55,12 +61,13 @@ def simulate(
         world.place(goal.q_start)
         return taught
 
-    ok, teaching = guarded(record, robot, teach, "teaching")
+    ok, teaching = guarded(early, robot, teach, "teaching", components=components)
     if not ok:
-        return record
-    def on_step(k: int) -> None:
+        return RunRecord.merge(early, truth)
+
+    def on_step(k: int, record: ServoRecord) -> None:
         truth.T_world_cam.append(servo.camera.last_pose)  # the pose of the capture the loop just made
         for observer in observers:
             observer(k, servo, world, record)
 
-    return servo.run(teaching, record, on_step=on_step)
+    return RunRecord.merge(servo.run(teaching, on_step=on_step), truth, config)
