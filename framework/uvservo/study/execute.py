@@ -133,8 +133,9 @@ class Executor:
         try:
             try:
                 for future in as_completed(futures):
+                    result = future.result()
                     taken.add(future)
-                    on_done(futures[future], future.result())
+                    on_done(futures[future], result)
             except BrokenProcessPool as err:
                 lost = sorted(i for f, i in futures.items() if f not in taken)
                 reason = f"a worker process died before its result came back ({err})"
