@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from uvservo.geometry.synthetic import synthetic_views
 
+from . import common, estimation, features, robots, sensing
 from ._subject import MissingResourceError
 from .common import (
     check_close,
@@ -75,29 +76,9 @@ __all__ = [
     "parametrize_with_checks",
     "registered_components",
     "synthetic_views",
-    "check_interface",
-    "check_config_model",
-    "check_default_construction",
-    "check_unknown_parameter_rejected",
-    "check_close",
-    "check_robot_state",
-    "check_robot_velocity_integration",
-    "check_robot_rejects_bad_command",
-    "check_robot_joint_limits",
-    "check_simulated_robot_pose_and_ik",
-    "check_camera_capture",
-    "check_camera_projection",
-    "check_camera_deterministic",
-    "check_extractor_output",
-    "check_feature_goal",
-    "check_feature_continuity",
-    "check_feature_lost_points",
-    "check_estimator_recovers_linear_map",
-    "check_estimator_reset",
-    "check_estimator_rejects_bad_shapes",
-    "check_analytic_estimator",
-    "check_control_zero_error",
-    "check_control_converges_on_linear_plant",
-    "check_control_rejects_bad_shapes",
-    "check_control_constrain",
+    *common.__all__,
+    *robots.__all__,
+    *sensing.__all__,
+    *features.__all__,
+    *estimation.__all__,
 ]

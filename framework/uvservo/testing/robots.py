@@ -69,6 +69,18 @@ def check_robot_velocity_integration(kind: str, cls) -> None:
         _fail(cls, "stop() moved the robot")
 
 
+def _expect_refusal(cls, robot, q0: np.ndarray, qdot: np.ndarray, dt: float, error: type, what: str) -> None:
+    """``apply_velocity(qdot, dt)`` raises ``error`` and leaves the robot at ``q0``."""
+    try:
+        robot.apply_velocity(qdot, dt)
+    except error:
+        pass
+    else:
+        _fail(cls, f"accepted {what}")
+    if not np.allclose(robot.q, q0):
+        _fail(cls, f"moved on {what}")
+
+
 def check_robot_rejects_bad_command(kind: str, cls) -> None:
     """A NaN or mis-shaped command is a ValueError and does not move the robot."""
     robot, q0 = _robot_at_start(cls)
@@ -76,14 +88,7 @@ def check_robot_rejects_bad_command(kind: str, cls) -> None:
     bad_nan = np.zeros(n)
     bad_nan[0] = np.nan
     for bad, what in ((bad_nan, "a NaN command"), (np.zeros(n + 1), f"a command of shape ({n + 1},)")):
-        try:
-            robot.apply_velocity(bad, 0.1)
-        except ValueError:
-            pass
-        else:
-            _fail(cls, f"accepted {what}")
-        if not np.allclose(robot.q, q0):
-            _fail(cls, f"moved on {what}")
+        _expect_refusal(cls, robot, q0, bad, 0.1, ValueError, what)
 
 
 def check_robot_joint_limits(kind: str, cls) -> None:
@@ -99,14 +104,8 @@ def check_robot_joint_limits(kind: str, cls) -> None:
                 continue
             qdot = np.zeros(robot.n_joints)
             qdot[j] = (lim[j, k] - q0[j]) + beyond
-            try:
-                robot.apply_velocity(qdot, 1.0)
-            except JointLimitError:
-                pass
-            else:
-                _fail(cls, f"moved joint {j + 1} past its {side} limit {lim[j, k]:.6g} without raising JointLimitError")
-            if not np.allclose(robot.q, q0):
-                _fail(cls, f"moved although the command past joint {j + 1}'s {side} limit was refused")
+            what = f"a step of joint {j + 1} past its {side} limit {lim[j, k]:.6g} (expected JointLimitError)"
+            _expect_refusal(cls, robot, q0, qdot, 1.0, JointLimitError, what)
 
 
 def check_simulated_robot_pose_and_ik(kind: str, cls) -> None:
