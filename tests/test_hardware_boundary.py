@@ -17,10 +17,15 @@ import numpy as np
 import pytest
 
 import uvservo
-from uvservo import Camera, Robot, RunConfig, ScenarioConfig, Servo
+import uvservo.pipeline
+from uvservo import Camera, Pipeline, Robot, RunConfig, ScenarioConfig, Servo
 from uvservo.config import ComponentConfig
+from uvservo.errors import RegistryError, SingularJacobianError
 from uvservo.math.transforms import pose_error
+from uvservo.registry import default_registry
 from uvservo.sim import World
+
+from helpers import make_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMEWORK = ROOT / "framework" / "uvservo"
@@ -149,3 +154,135 @@ def test_the_hardware_interfaces_carry_no_ground_truth():
 
     assert list(inspect.signature(Camera.capture).parameters) == ["self"]
     assert not hasattr(Camera, "observe")
+
+
+# ---------------------------------------------------------------- the pipeline on hardware: config, resources, close
+
+EXAMPLES = ROOT / "examples" / "configs"
+FreeCamera = uvservo.load("robots", "free-camera")
+Proportional = uvservo.load("control_laws", "proportional")
+
+
+def test_records_of_servo_carry_the_resolved_config():
+    pipe = make_pipeline(robot="puma560")
+    world = World(pipe.robot, pipe.camera)
+    goal = world.set_scenario(ScenarioConfig(translation_m=(0.054, 0.054, -0.054)))
+    servo = pipe.servo()
+    start = servo.teach_start()
+    world.place(goal.q_desired)
+    teaching = servo.teach_goal(start)
+    world.place(goal.q_start)
+    record = servo.run(teaching)
+    assert record.status == "converged", record.reason
+    assert record.config == pipe.resolved_config()
+    assert record.config["robot"]["name"] == "puma560" and record.config["run"]["max_iterations"] == 300
+    assert record.summary()["config"] == record.config
+
+
+class Closing:
+    """Counts close() calls on components; one of them may raise."""
+
+    def __init__(self, pipe, raising: dict[str, BaseException] | None = None):
+        self.closed: list[str] = []
+        for role, obj in pipe.components.items():
+            def close(role=role, exc=(raising or {}).get(role)):
+                self.closed.append(role)
+                if exc is not None:
+                    raise exc
+            obj.close = close
+
+
+ROLES = ["robot", "camera", "extractor", "feature", "estimator", "control"]
+
+
+@pytest.mark.parametrize("ending", ["normal", "fault", KeyboardInterrupt, SystemExit])
+def test_leaving_the_pipeline_closes_every_component_on_every_exit_path(ending):
+    pipe = make_pipeline(run=RunConfig(progress=False, max_iterations=3))
+    closing = Closing(pipe)
+    raised = None if isinstance(ending, str) else ending
+    try:
+        with pipe:
+            if ending == "fault":  # a run that ends by a fault returns its record
+                assert pipe.run(ScenarioConfig(translation_m=(0.0, 0.0, 0.8))).status == "lost_features"
+            else:
+                assert pipe.run(ScenarioConfig(translation_m=(0.054, 0.054, -0.054))).iterations == 3
+            if raised is not None:
+                raise raised()
+    except BaseException as err:
+        assert raised is not None and isinstance(err, raised)
+    assert sorted(closing.closed) == sorted(ROLES)
+
+
+def test_every_component_is_closed_even_when_one_close_raises():
+    pipe = make_pipeline()
+    closing = Closing(pipe, raising={"estimator": RuntimeError("port busy"), "camera": KeyboardInterrupt()})
+    with pytest.raises(RuntimeError, match="port busy") as info:
+        pipe.close()
+    assert sorted(closing.closed) == sorted(ROLES)
+    notes = "\n".join(info.value.__notes__)
+    assert "close() of the estimator" in notes and "close() of the camera" in notes and "KeyboardInterrupt" in notes
+
+
+def test_a_component_shared_by_two_roles_is_closed_once():
+    pipe = make_pipeline()
+    calls = []
+    pipe.robot.close = lambda: calls.append("robot")
+    uvservo.pipeline.close_components({"robot": pipe.robot, "camera": pipe.robot})
+    assert calls == ["robot"]
+
+
+class Driver:
+    def __init__(self):
+        self.released = False
+
+
+class DrivenRobot(FreeCamera):
+    """A free camera that needs a driver, as an arm behind a controller's SDK does, and releases it."""
+
+    required_resources = ("driver",)
+
+    def close(self):
+        self.resources["driver"].released = True
+
+
+class BrokenControl(Proportional):
+    def __init__(self, config=None, **params):
+        raise SingularJacobianError("cannot start")
+
+
+@pytest.fixture
+def driven():
+    reg = default_registry()
+    added = [("robots", "driven-test-robot", DrivenRobot), ("control_laws", "broken-test-control", BrokenControl)]
+    for kind, name, cls in added:
+        reg.register(kind, name, cls)
+    yield
+    for kind, name, _ in added:
+        reg._extra[kind].pop(name, None)
+        reg._classes.pop((kind, name), None)
+
+
+def test_runtime_resources_reach_the_component_and_are_released_by_close(driven, tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text((EXAMPLES / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', 'name = "driven-test-robot"'))
+    config = uvservo.load_config(path, ["run.progress=false"])
+    with pytest.raises(RegistryError, match="needs the runtime resource 'driver'"):
+        Pipeline.from_config(config)
+    driver = Driver()
+    with Pipeline.from_config(config, resources={"robot": {"driver": driver}}) as pipe:
+        assert pipe.robot.resources["driver"] is driver
+        assert pipe.run().status == "converged"
+    assert driver.released
+    with pytest.raises(uvservo.ConfigError, match="'arm' is none. Roles: robot, camera"):
+        Pipeline.from_config(config, resources={"arm": {"driver": driver}})
+
+
+def test_components_built_before_one_fails_are_closed(driven, tmp_path):
+    path = tmp_path / "c.toml"
+    text = (EXAMPLES / "ibvs_translation_b.toml").read_text().replace('name = "puma560"', 'name = "driven-test-robot"')
+    path.write_text(text.replace('name = "proportional"', 'name = "broken-test-control"'))
+    config = uvservo.load_config(path, ["run.progress=false"])
+    driver = Driver()
+    with pytest.raises(SingularJacobianError, match="cannot start"):
+        Pipeline.from_config(config, resources={"robot": {"driver": driver}})
+    assert driver.released
