@@ -287,3 +287,51 @@ def test_the_jacobian_is_pybullets_own(urdf):
             assert np.abs(r.jacobian(q) - J).max() < 1e-6
     finally:
         p.disconnect(client)
+
+
+def test_ik_from_pybullets_solver_in_a_fresh_world():
+    """In a process of its own, where the world has loaded no other robot, the solve starts from PyBullet's
+    calculateInverseKinematics; the result reaches 1e-9 and keeps the null space toward the start."""
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "from uvservo.math.transforms import euler_xyz_deg, make_transform\n"
+        "from uvservo_plugins.robots.pybullet_urdf import PybulletUrdfRobot\n"
+        "from uvservo.math.kinematics import pose_residual\n"
+        "r = PybulletUrdfRobot(urdf='franka_panda/panda.urdf')\n"
+        "assert r._pybullet_ik_fresh\n"
+        "calls = []\n"
+        "ik = r._pybullet_ik\n"
+        "r._pybullet_ik = lambda *a: calls.append(1) or ik(*a)\n"
+        "T = r.camera_pose() @ make_transform(euler_xyz_deg([5, -10, 120]), [0.05, -0.05, 0.3])\n"
+        "q = r.inverse_kinematics(T, r.q_start)\n"
+        "e = pose_residual(r.arm.camera_pose(q), T)\n"
+        "J = r.jacobian(q)\n"
+        "null = (np.eye(7) - np.linalg.pinv(J) @ J) @ (r.q_start - q)\n"
+        "print(len(calls), max(np.linalg.norm(e[:3]), np.linalg.norm(e[3:])), np.linalg.norm(null))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    calls, err, null = out.stdout.split()[-3:]
+    assert int(calls) == 1 and float(err) < IK_TOLERANCE and float(null) < 1e-4
+
+
+@pytest.mark.slow
+def test_panda_servos_motion_f_in_dynamic_mode():
+    config = uvservo.load_config(CONFIG, ["run.progress=false", "robot.mode='dynamic'"])
+    rec = Pipeline.from_config(config).run(config.scenario)
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
+    assert len(rec.explorations) <= 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("urdf", [KUKA, XARM])
+def test_the_other_shipped_arms_servo_motion_f_from_their_default_start(urdf):
+    config = uvservo.load_config(CONFIG, ["run.progress=false", f"robot.urdf='{urdf}'"])
+    rec = Pipeline.from_config(config).run(config.scenario)
+    assert rec.status == "converged", rec.reason
+    assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
+    assert len(rec.explorations) <= 3

@@ -73,6 +73,10 @@ WORLD_LINK = "uvservo_world"
 #: The IK's accepted position (m) and rotation (rad) error.
 IK_TOLERANCE = 1e-9
 
+#: PyBullet clients in which a robot body was replaced by another: PyBullet's IK there may use the model of
+#: the body that had the same id before, so only the refinement from the seed runs
+_REPLACED: set[int] = set()
+
 
 @dataclass(frozen=True)
 class ArmDefaults:
@@ -84,9 +88,11 @@ class ArmDefaults:
 
 
 #: Defaults for the arms in PyBullet's data folder, by their name in it. The starts hold the camera
-#: (on the ee link's z axis) about 0.55-0.65 m above the base plane looking straight down, the last
-#: joint about 70 deg from the centre of its range, so that the paper's motion F (170 deg about and
-#: 50 cm along the optical axis, toward a target 1 m ahead) stays within the joint limits.
+#: (6 cm along the ee link's z axis by default) 0.4-0.7 m above the base plane, looking straight down,
+#: with the last joint turned 0.4-1.2 rad from the centre of its range, so that the paper's motion F
+#: (170 deg about and 50 cm along the optical axis, toward a target 1 m ahead) stays within the joint
+#: limits and away from singular configurations: each arm servos F on the marker target (Panda: 357
+#: iterations, iiwa: 289, xArm 6: 385, with examples/configs/panda_markers.toml and robot.urdf set).
 SHIPPED_ARMS: dict[str, ArmDefaults] = {
     "franka_panda/panda.urdf": ArmDefaults(
         tuple(f"panda_joint{k}" for k in range(1, 8)),
@@ -96,7 +102,7 @@ SHIPPED_ARMS: dict[str, ArmDefaults] = {
     "kuka_iiwa/model.urdf": ArmDefaults(
         tuple(f"lbr_iiwa_joint_{k}" for k in range(1, 8)),
         "lbr_iiwa_link_7",
-        (0.0, 0.5, 0.0, -1.4, 0.0, 1.2, -1.2),
+        (0.0, 0.26, 0.0, -1.12, 0.0, 1.76, -1.2),
     ),
     "xarm/xarm6_robot.urdf": ArmDefaults(
         tuple(f"joint{k}" for k in range(1, 7)),
@@ -448,7 +454,11 @@ class PybulletUrdfRobotConfig(ComponentConfig):
     )
     physics_rate_hz: float = Field(240.0, gt=0, description="simulation steps per second in 'dynamic' mode")
     max_joint_torque_nm: float | None = Field(
-        None, gt=0, description="motor force limit in 'dynamic' mode, N m; default: each joint's URDF effort limit"
+        500.0,
+        gt=0,
+        description="motor force limit of every joint in 'dynamic' mode, N m (as pybullet-puma560's: a joint "
+        "velocity controller that tracks its command); 'none': each joint's URDF effort limit, with which the "
+        "Panda's wrist (12 N m) lags its command by up to 2 % and motion F loses the target",
     )
     visual_geometry: bool = Field(
         False,
@@ -651,7 +661,12 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         self._world = world()
         self._p = self._world.p
         self._client = self._world.client
-        self._body = self._world.load_robot(layout.urdf_text())
+        text = layout.urdf_text()
+        if self._world.robot_id is not None and getattr(self._world, "_robot_key", None) != text:
+            _REPLACED.add(self._client)
+        self._body = self._world.load_robot(text)
+        # PyBullet's IK keeps its model of a body by body id, which the world reuses when it replaces its robot
+        self._pybullet_ik_fresh = self._client not in _REPLACED
         p, body, c = self._p, self._body, self._client
         by_joint, by_link = {}, {}
         for j in range(p.getNumJoints(body, physicsClientId=c)):
@@ -873,7 +888,9 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         damped least squares on :meth:`jacobian` to :data:`IK_TOLERANCE` in metres and radians of the
         double-precision forward kinematics; a redundant arm also moves in its null space toward ``q_seed``.
         When that fails, or lands on a configuration far from the seed's, the straight pose path from the
-        seed's camera pose is followed in steps. The robot's state is left as it was.
+        seed's camera pose is followed in steps. In a PyBullet world that has replaced its robot, PyBullet's
+        IK may hold the earlier body's model, and the refinement starts from ``q_seed`` instead. The robot's
+        state is left as it was.
 
         Raises
         ------
@@ -897,7 +914,8 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         # a solution that moves the joints much further than the pose moves the camera is another branch
         reach = 2.0 * (angle + dist / 0.3) + 0.5
         best = (math.inf, None)
-        q, err = self._refine(self._pybullet_ik(T, q_seed), T, q_seed)
+        start = self._pybullet_ik(T, q_seed) if self._pybullet_ik_fresh else q_seed
+        q, err = self._refine(start, T, q_seed)
         if err <= IK_TOLERANCE and float(np.abs(q - q_seed).max()) <= reach:
             return q
         best = min(best, (err, q), key=lambda b: b[0])
@@ -945,30 +963,37 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
 
     def _refine(self, q: np.ndarray, T: np.ndarray, q_rest: np.ndarray, tol: float = IK_TOLERANCE, max_iter: int = 100):
         """Damped least squares on the camera's Jacobian from ``q`` toward pose ``T``; a redundant arm's null space
-        pulled toward ``q_rest``. Returns ``(q, error)``, the error the larger of metres and radians."""
+        pulled toward ``q_rest``. A joint at a limit that the step would push past is left out of that step.
+        Returns ``(q, error)``, the error the larger of metres and radians."""
         lo, hi = self._limits[:, 0], self._limits[:, 1]
         n = self._n
         null_gain = 0.5 if n > 6 else 0.0
         q = np.clip(np.asarray(q, dtype=float), lo, hi)
-        err = math.inf
-        for it in range(max_iter):
+        for it in range(max_iter + 1):
             e = pose_residual(self._arm.camera_pose(q), T)
             err = max(float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])))
+            if it == max_iter:
+                break
             J = self._arm.jacobian(q)
             pull = null_gain * (q_rest - q) if it < max_iter // 2 else np.zeros(n)
-            if err <= tol and float(np.abs(pull).max(initial=0.0)) < 1e-7:
+            free = np.ones(n, dtype=bool)
+            for _ in range(n):
+                Jf = J * free
+                damping = min(1e-2, err) ** 2
+                dq = -Jf.T @ np.linalg.solve(Jf @ Jf.T + damping * np.eye(6), e)
+                null_step = np.zeros(n)
+                if null_gain:
+                    pf = pull * free
+                    null_step = pf - np.linalg.pinv(Jf, rcond=1e-6) @ (Jf @ pf)
+                    dq += null_step
+                blocked = free & (((q <= lo) & (dq < 0.0)) | ((q >= hi) & (dq > 0.0)))
+                if not blocked.any():
+                    break
+                free &= ~blocked
+            if err <= tol and float(np.abs(null_step).max()) < 1e-7:
                 break
-            damping = min(1e-2, err) ** 2
-            A = J @ J.T + damping * np.eye(6)
-            dq = -J.T @ np.linalg.solve(A, e)
-            if null_gain:
-                J_pinv = np.linalg.pinv(J, rcond=1e-6)
-                dq += pull - J_pinv @ (J @ pull)
             largest = float(np.abs(dq).max())
             if largest > 0.2:
                 dq *= 0.2 / largest
             q = np.clip(q + dq, lo, hi)
-        else:
-            e = pose_residual(self._arm.camera_pose(q), T)
-            err = max(float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])))
         return q, err
