@@ -22,6 +22,9 @@ class PinholeCamera(PinholeModelCamera):
     """Projects points with ``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``.
 
     Points outside the image or behind the camera are reported missing (NaN).
+    With ``distortion`` set, each projection is then moved where the lens puts
+    it (:func:`uvservo.math.distortion.distort_pixels`), before the noise;
+    a point beyond the radial model's fold is missing.
     Noise and outliers (``outlier_fraction``: a point replaced by a uniformly
     random image location) are drawn from generators seeded by :meth:`reseed`.
     """
@@ -31,6 +34,8 @@ class PinholeCamera(PinholeModelCamera):
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
         xy = project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m)
+        if self._lens is not None:
+            xy = self._distorted(xy)
         if c.noise_std_px > 0:
             xy = xy + self._rng.normal(0.0, c.noise_std_px, xy.shape)
         xy = self._with_outliers(xy)

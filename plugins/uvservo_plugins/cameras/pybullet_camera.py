@@ -7,6 +7,12 @@ pinhole intrinsics turned into an OpenGL projection, without lighting
 effects, so ``blobs`` can find and identify the markers. By default only
 the box around the markers' projections is drawn (``region``), the rest of
 the image being background; the whole image when that box cannot be trusted.
+With ``distortion`` set, TinyRenderer draws the ideal pinhole image on a
+canvas that holds every point the lens brings into the image, and that
+image is warped as the lens would warp it (``cv2.remap``, as the
+``rendered`` camera does), at the supersampled resolution, before the blocks
+are averaged; the markers' box is then the box of the canvas around the
+markers.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from uvservo.interfaces import Observation
 from uvservo.sim import Scene
 
 from .._pybullet_world import world
-from ._model import PinholeModelCamera, PinholeModelConfig
+from ._model import PinholeModelCamera, PinholeModelConfig, lens_warp
 from .rendered import marker_levels
 
 __all__ = ["PybulletCamera", "PybulletCameraConfig", "opengl_projection", "opengl_view"]
@@ -100,7 +106,20 @@ class PybulletCamera(PinholeModelCamera):
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
         self._world.place_markers(scene.points_world, levels, c.marker_radius_m)
         k = c.supersampling
-        box = None if c.region == "full" else self._marker_box(T_world_cam, scene.points_world)
+        if self._lens is not None:
+            image = self._draw_distorted(T_world_cam, scene.points_world)
+        else:
+            image = self._draw_ideal(T_world_cam, scene.points_world)
+        if k > 1:  # the mean of each k x k block: anti-aliased edges
+            blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
+            image = np.rint(blocks).astype(np.uint8)
+        return Observation(image_size=self.image_size, image=image, ids=scene.ids)
+
+    def _draw_ideal(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> np.ndarray:
+        """The pinhole image at the supersampled resolution: the markers' box, or the whole image."""
+        c = self.config
+        k = c.supersampling
+        box = None if c.region == "full" else self._marker_box(T_world_cam, points_world)
         if box is None:
             image = self._draw(T_world_cam, *self._size_rendered, self._projection)
         else:
@@ -113,10 +132,28 @@ class PybulletCamera(PinholeModelCamera):
             image[k * y0 : k * y1, k * x0 : k * x1] = self._draw(
                 T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m)
             )
-        if k > 1:  # the mean of each k x k block: anti-aliased edges
-            blocks = image.reshape(c.image_height_px, k, c.image_width_px, k).mean(axis=(1, 3))
-            image = np.rint(blocks).astype(np.uint8)
-        return Observation(image_size=self.image_size, image=image, ids=scene.ids)
+        return image
+
+    def _draw_distorted(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> np.ndarray:
+        """The lens's image at the supersampled resolution: the ideal image drawn on the warp's canvas (the
+        markers' box of it, or all of it), then warped."""
+        c = self.config
+        k = c.supersampling
+        warp = lens_warp(self.K, self._lens, c.image_width_px, c.image_height_px, k)
+        cx0, cy0, _, _ = warp.canvas
+        box = None if c.region == "full" else self._marker_box(T_world_cam, points_world, warp.canvas)
+        x0, y0, x1, y1 = warp.canvas if box is None else box
+        K = self._K_rendered.copy()
+        K[0, 2] -= k * x0
+        K[1, 2] -= k * y0
+        w, h = k * (x1 - x0), k * (y1 - y0)
+        drawn = self._draw(T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m))
+        if box is None:
+            canvas = drawn
+        else:
+            canvas = np.zeros(warp.canvas_shape, dtype=np.uint8)
+            canvas[k * (y0 - cy0) : k * (y1 - cy0), k * (x0 - cx0) : k * (x1 - cx0)] = drawn
+        return warp.apply(canvas)
 
     def _draw(self, T_world_cam: np.ndarray, width: int, height: int, projection: list[float]) -> np.ndarray:
         """TinyRenderer's ``height x width`` grey image, background 0."""
@@ -140,9 +177,16 @@ class PybulletCamera(PinholeModelCamera):
         image[image == 255] = 0
         return image
 
-    def _marker_box(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> tuple[int, int, int, int] | None:
+    def _marker_box(
+        self, T_world_cam: np.ndarray, points_world: np.ndarray, bounds: tuple[int, int, int, int] | None = None
+    ) -> tuple[int, int, int, int] | None:
         """``(x0, y0, x1, y1)``, pixels of the image, ``x1 > x0`` and ``y1 > y0``, of a box that holds every
         marker's image; None when the box cannot be trusted or saves little: render the whole image.
+
+        ``bounds``, ``(x0, y0, x1, y1)`` pixels of the pinhole image, is the
+        area drawn, the image ``(0, 0, width, height)`` by default; a lens's
+        canvas (:class:`~uvservo_plugins.cameras._model.LensWarp`) reaches
+        beyond it.
 
         Each sphere lies in its cube, and the cube's image in the box of its
         corners' projections when every corner is in front of the near plane,
@@ -169,17 +213,17 @@ class PybulletCamera(PinholeModelCamera):
         v = K[1, 1] * corners[:, 1] / z + K[1, 2]
         if not (np.isfinite(u).all() and np.isfinite(v).all()):
             return None
-        width, height = c.image_width_px, c.image_height_px
+        bx0, by0, bx1, by1 = (0, 0, c.image_width_px, c.image_height_px) if bounds is None else bounds
         # clipped to the image in floating point first: the corners of a marker near the camera plane
         # project arbitrarily far out
-        x0 = int(np.floor(min(max(u.min(), -3.0), width + 3.0))) - 2
-        y0 = int(np.floor(min(max(v.min(), -3.0), height + 3.0))) - 2
-        x1 = int(np.ceil(min(max(u.max(), -3.0), width + 3.0))) + 3
-        y1 = int(np.ceil(min(max(v.max(), -3.0), height + 3.0))) + 3
-        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(width, x1), min(height, y1)
+        x0 = int(np.floor(min(max(u.min(), bx0 - 3.0), bx1 + 3.0))) - 2
+        y0 = int(np.floor(min(max(v.min(), by0 - 3.0), by1 + 3.0))) - 2
+        x1 = int(np.ceil(min(max(u.max(), bx0 - 3.0), bx1 + 3.0))) + 3
+        y1 = int(np.ceil(min(max(v.max(), by0 - 3.0), by1 + 3.0))) + 3
+        x0, y0, x1, y1 = max(bx0, x0), max(by0, y0), min(bx1, x1), min(by1, y1)
         if x1 <= x0 or y1 <= y0:
             return None  # the box misses the image: nothing to trust it with
-        if (x1 - x0) * (y1 - y0) > 0.5 * width * height:
+        if (x1 - x0) * (y1 - y0) > 0.5 * (bx1 - bx0) * (by1 - by0):
             return None  # most of the image: no gain
         return (x0, y0, x1, y1)
 
