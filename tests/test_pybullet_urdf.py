@@ -253,7 +253,8 @@ def test_panda_servos_motion_f_on_the_marker_target_with_seven_joints():
     assert rec.final_rotation_error_deg < 0.2
     assert 1 <= len(rec.explorations) <= 3
     assert not rec.points_left_image
-    assert all(np.shape(J) == (np.shape(rec.s[0])[0], 7) for J in rec.J if np.all(np.isfinite(J)))
+    used = [J for J in rec.J if np.all(np.isfinite(J))]
+    assert len(used) >= rec.iterations // 2 and all(np.shape(J) == (np.shape(rec.s[0])[0], 7) for J in used)
     # every joint explored on its own
     alone = {int(np.flatnonzero(c)[0]) for c in commands if np.count_nonzero(c) == 1}
     assert alone == set(range(7))
@@ -335,3 +336,13 @@ def test_the_other_shipped_arms_servo_motion_f_from_their_default_start(urdf):
     assert rec.status == "converged", rec.reason
     assert rec.final_position_error_m < 2e-3 and rec.final_rotation_error_deg < 0.2
     assert len(rec.explorations) <= 3
+
+
+@pytest.mark.parametrize("urdf", [PANDA, XARM])
+def test_visual_geometry_loads_the_urdfs_meshes(urdf):
+    """Relative mesh paths (the Panda's) and package:// ones (the xArm's) are found beside the URDF."""
+    r = robot(urdf, visual_geometry=True)
+    shapes = r._p.getVisualShapeData(r._body, physicsClientId=r._client)
+    assert len(shapes) >= r.n_joints
+    assert all(Path(s[4].decode()).is_file() for s in shapes)
+    assert not robot(urdf)._p.getVisualShapeData(robot(urdf)._body, physicsClientId=r._client)
