@@ -148,7 +148,15 @@ def _cmd_sweep(args) -> int:
     from uvservo.study.sweep import rerun_trial, run_sweep
 
     _positive_workers(args.workers)
-    sweep = load_sweep(args.sweep)
+    with Interrupts():
+        try:
+            return _sweep(args, load_sweep(args.sweep), rerun_trial, run_sweep)
+        except KeyboardInterrupt:  # before the trials ran, or in --trial's one run: nothing half written
+            print("uvservo: interrupted before the sweep's trials ran; the stored trials are as they were", file=sys.stderr)
+            return EXIT_NOT_OK
+
+
+def _sweep(args, sweep, rerun_trial, run_sweep) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweeps" / Path(args.sweep).stem
     if args.trial is not None:
         if args.scheduler or args.dask or args.limit is not None:
@@ -171,11 +179,10 @@ def _cmd_sweep(args) -> int:
         print("  stored row      DIFFERS:\n    " + "\n    ".join(rerun.differences))
         return EXIT_NOT_OK
     workers = args.workers if args.workers is not None else ((os.cpu_count() or 1) if args.dask else 8 if args.scheduler else 1)
-    with Interrupts():
-        outcome = run_sweep(
-            sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
-            records=args.records, limit=args.limit, figures=not args.no_figures, command=getattr(args, "command_line", ""),
-        )
+    outcome = run_sweep(
+        sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
+        records=args.records, limit=args.limit, figures=not args.no_figures, command=getattr(args, "command_line", ""),
+    )
     for s in outcome.statistics:
         rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
         print(
