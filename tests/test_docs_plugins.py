@@ -69,6 +69,9 @@ class StandInArm:
     def stop(self):
         self._robot.apply_velocity(np.zeros(self._robot.n_joints), 0.0)
 
+    def close(self):
+        self.closed = True
+
 
 class StandInVideoCapture:
     """The part of ``cv2.VideoCapture`` the page uses, giving BGR frames of a simulated image camera."""
@@ -89,6 +92,9 @@ class StandInVideoCapture:
     def read(self):
         return True, cv2.cvtColor(self._camera.capture().image, cv2.COLOR_GRAY2BGR)
 
+    def release(self):
+        self.closed = True
+
 
 class StandInTracker:
     """A marker tracker (the page's ``MarkerTracker``) reporting what a simulated point camera sees."""
@@ -103,6 +109,9 @@ class StandInTracker:
         obs = self._camera.capture()
         seen = np.all(np.isfinite(obs.points), axis=1)
         return obs.ids[seen].tolist(), obs.points[seen].tolist()
+
+    def close(self):
+        self.closed = True
 
 
 def simulated_world(camera: str):
@@ -148,7 +157,7 @@ def test_the_entry_point_tables_name_real_groups():
 
 def test_the_marked_blocks_run(doc):
     for name in ("ArmRobot", "VideoCaptureCamera", "TrackerCamera", "BorderFeatureExtractor", "CentredPointsFeature",
-                 "SecantJacobianEstimator", "PseudoInverseControlLaw", "servo_on_hardware", "with_driver"):
+                 "SecantJacobianEstimator", "PseudoInverseControlLaw", "servo_on_hardware"):
         assert name in doc, name
 
 
@@ -182,7 +191,7 @@ def test_the_arm_refuses_a_command_before_it_reaches_the_controller(doc):
             sent.append(qdot)
             super().send_joint_velocity(qdot, duration_s)
 
-    robot = doc["ArmRobot"](driver=Recording(uvservo.make("robot", "puma560")))
+    robot = doc["ArmRobot"](resources={"driver": Recording(uvservo.make("robot", "puma560"))})
     upper = robot.joint_limits[0, 1]
     qdot = np.zeros(6)
     qdot[0] = upper - robot.q[0] + 0.005  # inside the controller's limit, past the margin
@@ -207,11 +216,10 @@ def test_the_arm_refuses_a_command_before_it_reaches_the_controller(doc):
 )
 def test_the_hardware_example_servos_experiment_b(doc, camera, extractor, run):
     world, goal = simulated_world("pinhole" if camera == "tracker" else "rendered")
-    robot = doc["ArmRobot"](driver=StandInArm(world.robot))
-    if camera == "tracker":
-        cam = doc["TrackerCamera"](driver=StandInTracker(world.camera))
-    else:
-        cam = doc["VideoCaptureCamera"](driver=StandInVideoCapture(world.camera))
+    arm = StandInArm(world.robot)
+    robot = doc["ArmRobot"](resources={"driver": arm})
+    driver = StandInTracker(world.camera) if camera == "tracker" else StandInVideoCapture(world.camera)
+    cam = doc["TrackerCamera" if camera == "tracker" else "VideoCaptureCamera"](resources={"driver": driver})
     shown = []
 
     def show(where):  # a person with a teach pendant
@@ -226,12 +234,19 @@ def test_the_hardware_example_servos_experiment_b(doc, camera, extractor, run):
     position_error_m, rotation_error_deg = pose_error(world.camera_pose(), goal.T_world_cam_desired)
     assert position_error_m < 1e-3 and rotation_error_deg < 0.05
     np.testing.assert_allclose(record.q[-1], goal.q_desired, atol=5e-3)
+    assert record.config["run"]["max_iterations"] == 300 and record.config["robot"]["name"] == "ArmRobot"
+    assert getattr(arm, "closed", False) and getattr(driver, "closed", False)  # left the pipeline: drivers closed
+
+
+def test_the_drivers_are_resources_and_a_missing_one_is_named(doc):
+    with pytest.raises(uvservo.RegistryError, match="needs the runtime resource 'driver'"):
+        doc["ArmRobot"]()
 
 
 def test_a_lost_marker_while_teaching_ends_the_run_with_its_status(doc):
     world, goal = simulated_world("pinhole")
-    robot = doc["ArmRobot"](driver=StandInArm(world.robot))
-    cam = doc["TrackerCamera"](driver=StandInTracker(world.camera), marker_ids=(0, 1, 2, 3, 4, 5, 6))
+    robot = doc["ArmRobot"](resources={"driver": StandInArm(world.robot)})
+    cam = doc["TrackerCamera"](resources={"driver": StandInTracker(world.camera)}, marker_ids=(0, 1, 2, 3, 4, 5, 6))
     record = doc["servo_on_hardware"](
         robot, cam, uvservo.make("feature_extractor", "projected"), lambda where: None, RunConfig(progress=False)
     )
