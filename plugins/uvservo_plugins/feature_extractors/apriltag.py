@@ -41,8 +41,8 @@ _REFINEMENT = {
     "corner-subpix": cv2.aruco.CORNER_REFINE_NONE,
     "none": cv2.aruco.CORNER_REFINE_NONE,
 }
-_SAMPLES = 16  # edge points per side
-_OFFSETS = np.linspace(-1.0, 1.0, 17)  # along the normal, in units of the profile's half-width
+_SAMPLES = 12  # edge points per side
+_OFFSETS = np.linspace(-1.0, 1.0, 13)  # along the normal, in units of the profile's half-width
 _ALONG = np.linspace(0.12, 0.88, _SAMPLES)  # a cell away from the corners, where the other side's edge is
 
 
@@ -94,13 +94,14 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
         4, ge=1, le=20, description="half-size of the window of 'subpix' and 'corner-subpix' (and of the start of 'lines')"
     )
     threshold_window_min_px: int = Field(
-        13,
+        23,
         ge=3,
-        description="the smallest window of the detector's adaptive threshold (odd); windows of min, min + step, ... "
-        "up to max are tried. A window of 3 px finds tags in poor light but triples the detection time",
+        description="the smallest window of the detector's adaptive threshold, px (odd); windows of min, min + step, "
+        "... up to max are each tried. The default, one window of 23 px, finds as many tags as OpenCV's 3, 13 and 23 "
+        "down to tags of about 15 px, in a third of the time; smaller windows help with uneven light",
     )
-    threshold_window_max_px: int = Field(23, ge=3, description="the largest window of the adaptive threshold")
-    threshold_window_step_px: int = Field(10, ge=1, description="step between the adaptive threshold's windows")
+    threshold_window_max_px: int = Field(23, ge=3, description="the largest window of the adaptive threshold, px")
+    threshold_window_step_px: int = Field(10, ge=1, description="step between the adaptive threshold's windows, px")
     min_tag_perimeter: float = Field(
         0.03, gt=0, lt=4, description="smallest tag perimeter searched for, as a fraction of the image's larger side"
     )
@@ -189,13 +190,19 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
     fitted : (K,) bool array
         Whether each tag was refined; the others keep ``quads``.
     """
-    image = np.ascontiguousarray(gray, dtype=np.float32)
     start = np.asarray(quads, dtype=float)
     q = start.copy()
     K = len(q)
     fitted = np.ones(K, dtype=bool)
     if K == 0:
         return q, fitted
+    # only the tags' box is sampled: converted to float there alone (the profiles need sub-grey-level values)
+    h, w = gray.shape[:2]
+    reach = 8.0  # px: a profile's half-width (at most 5 px) and a pass's corner motion
+    x0, y0 = (max(int(np.floor(v - reach)), 0) for v in start.reshape(-1, 2).min(0))
+    x1, y1 = (int(np.ceil(v + reach)) + 1 for v in start.reshape(-1, 2).max(0))
+    image = np.asarray(gray[y0 : min(y1, h), x0 : min(x1, w)], dtype=np.float32)
+    origin = np.array([x0, y0], dtype=float)
     for _ in range(iterations):
         a, b = q, np.roll(q, -1, axis=1)  # side j runs from corner j to corner j + 1
         d = b - a
@@ -208,7 +215,7 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         base = a[:, :, None, :] + _ALONG[None, None, :, None] * d[:, :, None, :]  # (K, 4, S, 2)
         step = (half[..., None] * n)  # (K, 4, 2)
         samples = base[..., None, :] + _OFFSETS[:, None] * step[:, :, None, None, :]  # (K, 4, S, P, 2)
-        flat = samples.reshape(-1, len(_OFFSETS), 2).astype(np.float32)
+        flat = (samples - origin).reshape(-1, len(_OFFSETS), 2).astype(np.float32)
         profile = cv2.remap(image, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         profile = profile.reshape(K, 4, _SAMPLES, len(_OFFSETS)).astype(float)
         lo, hi = profile.min(-1), profile.max(-1)
