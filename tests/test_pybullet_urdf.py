@@ -276,13 +276,17 @@ def test_the_jacobian_is_pybullets_own(urdf):
             f.write(r._layout.urdf_text())
         body = p.loadURDF(f.name, useFixedBase=True, physicsClientId=client)
         os.unlink(f.name)
-        link = [p.getJointInfo(body, j, physicsClientId=client)[12] for j in range(p.getNumJoints(body, physicsClientId=client))].index(b"uvservo_camera")
+        count = p.getNumJoints(body, physicsClientId=client)
+        links = [p.getJointInfo(body, j, physicsClientId=client)[12] for j in range(count)]
+        link = links.index(b"uvservo_camera")
         rng = np.random.default_rng(5)
         for _ in range(3):
             q = random_q(r, rng)
             order = r._dof_order
             zeros = [0.0] * r.n_joints
-            lin, ang = p.calculateJacobian(body, link, [0.0, 0.0, 0.0], q[order].tolist(), zeros, zeros, physicsClientId=client)
+            lin, ang = p.calculateJacobian(
+                body, link, [0.0, 0.0, 0.0], q[order].tolist(), zeros, zeros, physicsClientId=client
+            )
             J = np.empty((6, r.n_joints))
             J[:, order] = np.vstack([lin, ang])
             assert np.abs(r.jacobian(q) - J).max() < 1e-6

@@ -514,7 +514,9 @@ class _Layout:
         on_chain = {j.name for j in chain}
         for name in names:
             if name not in by_name:
-                raise ConfigError(f"joints: {name!r} is not a joint of {path}; its movable joints: {', '.join(movable)}")
+                raise ConfigError(
+                    f"joints: {name!r} is not a joint of {path}; its movable joints: {', '.join(movable)}"
+                )
             if not by_name[name].movable:
                 raise ConfigError(
                     f"joints: {name!r} is a {by_name[name].type} joint; expected a movable one of: {', '.join(movable)}"
@@ -561,7 +563,9 @@ class _Layout:
                 f"defaults exist for the shipped arms' own joints only: {', '.join(SHIPPED_ARMS)}"
             )
         if q_start.shape != (len(names),) or not np.all(np.isfinite(q_start)):
-            raise ConfigError(f"q_start_rad: expected {len(names)} finite values (one per joint of {names}), got {cfg.q_start_rad}")
+            raise ConfigError(
+                f"q_start_rad: expected {len(names)} finite values (one per joint of {names}), got {cfg.q_start_rad}"
+            )
         for name, v, (lo, hi) in zip(names, q_start, self.limits):
             if not lo <= v <= hi:
                 raise ConfigError(f"q_start_rad: joint {name!r} is {v:.6g}, outside its limits [{lo:.6g}, {hi:.6g}]")
@@ -681,7 +685,8 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         self._dof_order = np.argsort(self._joints)  # q (ours) -> PyBullet's order: q[self._dof_order]
         self._camera_link = by_link[CAMERA_LINK]
         self._ee_link_index = by_link.get(layout.ee_link, -1)
-        effort = layout.effort if self.config.max_joint_torque_nm is None else np.full(self._n, self.config.max_joint_torque_nm)
+        torque = self.config.max_joint_torque_nm
+        effort = layout.effort if torque is None else np.full(self._n, torque)
         self._forces = np.where(np.isfinite(effort), effort, 100.0).tolist()
         self._q = self._q_start.copy()
         self._write(self._q)
@@ -747,7 +752,9 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be a numeric array of shape ({n},), got {value!r}") from None
         if v.shape != (n,):
-            raise ValueError(f"{name} must have shape ({n},) (one value per joint of {list(self._names)}), got shape {v.shape}")
+            raise ValueError(
+                f"{name} must have shape ({n},) (one value per joint of {list(self._names)}), got shape {v.shape}"
+            )
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
             raise ValueError(f"{name} must be finite; joint(s) {[self._names[k] for k in bad]} are {v[bad].tolist()}")
