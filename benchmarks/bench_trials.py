@@ -11,13 +11,13 @@ Three figures, in one run:
    collecting process, which has imported all of it, so they pay almost none;
 2. one trial's CPU time by phase, medians (means beside them) over
    ``--profile`` trials of the sweep run here in one process exactly as a
-   worker runs them (``uvservo.sweep._run_chunk``) and stored as the
-   collecting process stores them (``uvservo.sweep._store_result``, into a
+   worker runs them (``uvservo.study.run_jobs``) and stored as the
+   collecting process stores them (``uvservo.study.store.store_trial``, into a
    temporary directory): the setup (the trial's config, the pipeline built
    through the registry, the world and the goal with its inverse kinematics),
    teaching, the loop, the record's summary, the rest of the trial (the
    record's config, its padding, placing the robot) and the bookkeeping;
-3. the sweep itself, run here (``uvservo.sweep.run_sweep`` with figures, into
+3. the sweep itself, run here (``uvservo.study.sweep.run_sweep`` with figures, into
    a temporary directory): its wall time and the CPU time of all its
    processes, of the collecting process and of the workers.
 
@@ -75,14 +75,15 @@ def _cpu(who) -> float:
 _STARTUP = """
 import json, sys, time
 t0 = time.process_time()
-import uvservo.sweep as sw
+from uvservo.study import run_jobs
+from uvservo.study.plan import load_sweep
 t1 = time.process_time()
-sweep = sw.load_sweep(sys.argv[1])
-items = [(t.id, sweep.methods[t.method].data, t.overrides()) for t in sweep.trials()[:2]]
+sweep = load_sweep(sys.argv[1])
+items = [sweep.job(t) for t in sweep.trials()[:2]]
 t2 = time.process_time()
-sw._run_chunk(items[:1], False)
+run_jobs(items[:1])
 t3 = time.process_time()
-sw._run_chunk(items[1:], False)
+run_jobs(items[1:])
 t4 = time.process_time()
 print(json.dumps({"imports": t1 - t0, "first": t3 - t2, "second": t4 - t3}))
 """
@@ -98,13 +99,15 @@ def startup(sweep_path: Path) -> dict[str, float]:
 
 def phases(sweep_path: Path, n: int) -> tuple[dict[str, list[float]], list[float]]:
     """CPU time (s) of each phase of each of the first ``n`` trials, and of each whole trial (bookkeeping included)."""
-    import uvservo.plotting as plotting
-    import uvservo.sweep as sw
+    import uvservo.study.core as core
     from uvservo.pipeline import Pipeline
+    from uvservo.study import run_jobs
+    from uvservo.study.plan import load_sweep
+    from uvservo.study.store import store_trial
     from uvservo.servo.loop import Servo
     from uvservo.sim import evaluation, world
 
-    sweep = sw.load_sweep(sweep_path)
+    sweep = load_sweep(sweep_path)
     sweep.validate()
     trials = sweep.trials()[:n]
     spent: dict[str, float] = defaultdict(float)
@@ -125,27 +128,26 @@ def phases(sweep_path: Path, n: int) -> tuple[dict[str, list[float]], list[float
         patched.append((owner, name, original))
 
     config, pipeline, goal, start, teach, loop, summary, other, books = PHASES
-    timed(sw, "apply_overrides", config)
-    timed(sw, "parse_config", config)
+    timed(core, "apply_overrides", config)
+    timed(core, "parse_config", config)
     timed(Pipeline, "from_config", pipeline, wrap=lambda f: staticmethod(f))
     timed(world.World, "set_scenario", goal)
     timed(Servo, "teach_start", start)
     timed(Servo, "teach_goal", teach)
     timed(Servo, "_loop", loop)
     timed(evaluation.RunRecord, "summary", summary)
-    timed(plotting, "path_length_m", summary)
     by_phase: dict[str, list[float]] = {label: [] for label in PHASES}
     whole = []
     try:
         with tempfile.TemporaryDirectory() as tmp:
             first = trials[0]
-            sw._run_chunk([(first.id, sweep.methods[first.method].data, first.overrides())], False)  # lazy imports, untimed
+            run_jobs([sweep.job(first)])  # lazy imports, untimed
             for t in trials:
                 spent.clear()
                 t0 = time.process_time()
-                [(_, result, arrays)] = sw._run_chunk([(t.id, sweep.methods[t.method].data, t.overrides())], False)
+                [row] = run_jobs([sweep.job(t)])
                 t1 = time.process_time()
-                sw._store_result(t, result, arrays, sweep.config_hash(t), Path(tmp), sweep.spec.criteria)
+                store_trial(t, row, sweep.config_hash(t), Path(tmp), sweep.spec.criteria)
                 t2 = time.process_time()
                 spent[other] = (t1 - t0) - sum(v for k, v in spent.items() if k != other)
                 spent[books] = t2 - t1
@@ -164,8 +166,11 @@ def run_sweep(sweep_path: Path, n: int | None, workers: int) -> dict:
 
     with tempfile.TemporaryDirectory() as out:
         own0, kids0, t0 = _cpu(resource.RUSAGE_SELF), _cpu(resource.RUSAGE_CHILDREN), time.perf_counter()
-        sweep = sw.load_sweep(sweep_path)
-        outcome = sw.run_sweep(sweep, out, workers=workers, limit=n, stream=io.StringIO())
+        from uvservo.study.plan import load_sweep
+        from uvservo.study.sweep import run_sweep
+
+        sweep = load_sweep(sweep_path)
+        outcome = run_sweep(sweep, out, workers=workers, limit=n, stream=io.StringIO())
         wall = time.perf_counter() - t0
         own, kids = _cpu(resource.RUSAGE_SELF) - own0, _cpu(resource.RUSAGE_CHILDREN) - kids0
     return {"wall": wall, "collecting": own, "workers": kids, "outcome": outcome}
