@@ -87,8 +87,9 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
     corner_refinement: Literal["lines", "subpix", "corner-subpix", "none"] = Field(
         "lines",
         description="'lines': a line fitted to each side of the black border, corners where they meet (the most "
-        "accurate: 0.05 px RMS on rendered tags); 'subpix': the detector's CORNER_REFINE_SUBPIX (0.23 px RMS, biased "
-        "toward the tag's inside); 'corner-subpix': cv2.cornerSubPix on the detector's corners (0.20 px); 'none'",
+        "accurate: 0.06-0.09 px RMS on rendered 1000 x 1000 frames of a board and a box, benchmarks/bench_apriltag.py, "
+        "about 0.2 ms a tag); 'subpix': the detector's CORNER_REFINE_SUBPIX (0.24-0.69 px RMS, pulled toward the tag's "
+        "inside); 'corner-subpix': cv2.cornerSubPix on the detector's corners (0.20-0.81 px); 'none' (0.6-1.0 px)",
     )
     refinement_window_px: int = Field(
         4, ge=1, le=20, description="half-size of the window of 'subpix' and 'corner-subpix' (and of the start of 'lines')"
@@ -153,18 +154,35 @@ def undistort_pixels(xy: np.ndarray, camera_matrix: np.ndarray, distortion: np.n
     return out.reshape(-1, 2)
 
 
+def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Grey levels (float) of ``image (H, W)`` at ``xy (..., 2)`` (OpenCV's coordinates), bilinear, the border replicated.
+
+    In numpy rather than cv2.remap: a few thousand samples, where remap's threads cost more than they save.
+    """
+    h, w = image.shape
+    x = np.clip(xy[..., 0], 0.0, w - 1.0)
+    y = np.clip(xy[..., 1], 0.0, h - 1.0)
+    x0 = np.minimum(x.astype(np.intp), max(w - 2, 0))
+    y0 = np.minimum(y.astype(np.intp), max(h - 2, 0))
+    fx, fy = x - x0, y - y0
+    flat = image.ravel()
+    i = y0 * w + x0
+    top = flat[i] * (1.0 - fx) + flat[i + 1] * fx  # uint8 times float: float
+    bottom = flat[i + w] * (1.0 - fx) + flat[i + w + 1] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
 def _fit_lines(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total-least-squares lines through ``points (..., S, 2)`` weighted by ``weights (..., S)``: unit normals
-    ``(..., 2)`` and offsets ``(...,)``, the line being ``normal . x = offset``."""
-    w = weights / np.maximum(weights.sum(-1, keepdims=True), 1e-12)
-    centre = (w[..., None] * points).sum(-2)
-    d = points - centre[..., None, :]
-    sxx = (w * d[..., 0] ** 2).sum(-1)
-    syy = (w * d[..., 1] ** 2).sum(-1)
-    sxy = (w * d[..., 0] * d[..., 1]).sum(-1)
+    """Total-least-squares lines through ``points (S, M, 2)`` weighted by ``weights (S, M)``, one line per column:
+    unit normals ``(M, 2)`` and offsets ``(M,)``, the line being ``normal . x = offset``."""
+    w = weights / np.maximum(weights.sum(0), 1e-12)
+    x, y = points[..., 0], points[..., 1]
+    cx, cy = (w * x).sum(0), (w * y).sum(0)
+    dx, dy = x - cx, y - cy
+    sxx, syy, sxy = (w * dx * dx).sum(0), (w * dy * dy).sum(0), (w * dx * dy).sum(0)
     theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # the direction of largest spread
-    normal = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
-    return normal, (normal * centre).sum(-1)
+    nx, ny = -np.sin(theta), np.cos(theta)
+    return np.stack([nx, ny], axis=-1), nx * cx + ny * cy
 
 
 def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, iterations: int = 2) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +199,8 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         Cells along a tag's side, border included (8 for AprilTag 36h11): the profile across an edge stays
         within half a cell, so it sees the border and the white beside it and no data bit.
     iterations : int
-        Passes; each samples the edges along the previous pass's sides.
+        Passes; each samples the edges along the previous pass's sides (the second centres the profiles on
+        the edges, which the first finds from corners up to a pixel or two off).
 
     Returns
     -------
@@ -191,64 +210,58 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         Whether each tag was refined; the others keep ``quads``.
     """
     start = np.asarray(quads, dtype=float)
+    K = len(start)
     q = start.copy()
-    K = len(q)
     fitted = np.ones(K, dtype=bool)
     if K == 0:
         return q, fitted
-    # only the tags' box is sampled: converted to float there alone (the profiles need sub-grey-level values)
-    h, w = gray.shape[:2]
-    reach = 8.0  # px: a profile's half-width (at most 5 px) and a pass's corner motion
-    x0, y0 = (max(int(np.floor(v - reach)), 0) for v in start.reshape(-1, 2).min(0))
-    x1, y1 = (int(np.ceil(v + reach)) + 1 for v in start.reshape(-1, 2).max(0))
-    image = np.asarray(gray[y0 : min(y1, h), x0 : min(x1, w)], dtype=np.float32)
-    origin = np.array([x0, y0], dtype=float)
+    image = np.ascontiguousarray(gray)  # sampled where the profiles fall, in its own type (no float copy of it)
+    P = len(_OFFSETS)
+    middle = np.abs(np.arange(P - 1) - (P - 2) / 2)[:, None, None]
+    # the sample axes lead and the M = 4 K sides come last: numpy reduces fast over a leading axis
     for _ in range(iterations):
-        a, b = q, np.roll(q, -1, axis=1)  # side j runs from corner j to corner j + 1
+        a = q.reshape(-1, 2)  # side j of tag t runs from corner j to corner j + 1; sides are rows t * 4 + j
+        b = np.roll(q, -1, axis=1).reshape(-1, 2)
         d = b - a
-        length = np.linalg.norm(d, axis=-1)
-        u = d / np.maximum(length, 1e-9)[..., None]
-        n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-        inward = ((q.mean(1, keepdims=True) - (a + b) / 2) * n).sum(-1)
-        n = n * np.where(inward < 0, -1.0, 1.0)[..., None]
-        half = np.clip(0.45 * length / cells, 1.0, 5.0)  # (K, 4) px
-        base = a[:, :, None, :] + _ALONG[None, None, :, None] * d[:, :, None, :]  # (K, 4, S, 2)
-        step = (half[..., None] * n)  # (K, 4, 2)
-        samples = base[..., None, :] + _OFFSETS[:, None] * step[:, :, None, None, :]  # (K, 4, S, P, 2)
-        flat = (samples - origin).reshape(-1, len(_OFFSETS), 2).astype(np.float32)
-        profile = cv2.remap(image, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        profile = profile.reshape(K, 4, _SAMPLES, len(_OFFSETS)).astype(float)
-        lo, hi = profile.min(-1), profile.max(-1)
+        length = np.hypot(d[:, 0], d[:, 1])
+        n = np.stack([-d[:, 1], d[:, 0]], axis=-1) / np.maximum(length, 1e-9)[:, None]
+        inward = ((np.repeat(q.mean(1), 4, axis=0) - (a + b) / 2) * n).sum(-1)
+        n[inward < 0] *= -1.0
+        half = np.clip(0.45 * length / cells, 1.0, 5.0)  # (M,) px
+        base = a + _ALONG[:, None, None] * d  # (S, M, 2)
+        step = half[:, None] * n  # (M, 2)
+        profile = _bilinear(image, base + _OFFSETS[:, None, None, None] * step)  # (P, S, M)
+        lo, hi = profile.min(0), profile.max(0)
         level = (lo + hi) / 2
-        above = profile > level[..., None]
+        above = profile > level
         # from the white outside (negative offsets) into the black border: the crossing nearest the middle
-        crossing = above[..., :-1] & ~above[..., 1:]
-        centre = (len(_OFFSETS) - 2) / 2
-        distance = np.where(crossing, np.abs(np.arange(len(_OFFSETS) - 1) - centre), np.inf)
-        k = np.argmin(distance, axis=-1)
-        p0 = np.take_along_axis(profile, k[..., None], -1)[..., 0]
-        p1 = np.take_along_axis(profile, (k + 1)[..., None], -1)[..., 0]
+        crossing = above[:-1] & ~above[1:]
+        distance = np.where(crossing, middle, np.inf)
+        k = distance.argmin(0)[None]
+        p0 = np.take_along_axis(profile, k, 0)[0]
+        p1 = np.take_along_axis(profile, k + 1, 0)[0]
         frac = (p0 - level) / np.where(p0 > p1, p0 - p1, 1.0)
-        offset = (_OFFSETS[k] + frac * (_OFFSETS[1] - _OFFSETS[0])) * half[..., None]  # (K, 4, S) px
-        good = np.isfinite(distance.min(-1)) & (hi - lo > 16.0)
-        edge = base + offset[..., None] * n[:, :, None, :]
-        weights = good.astype(float)
-        normal, c = _fit_lines(edge, weights)
-        # one pass of outlier rejection: edge points off the line by over 3 robust sigmas (at least 0.3 px)
-        residual = np.abs((edge * normal[:, :, None, :]).sum(-1) - c[..., None])
-        ranked = np.sort(np.where(good, residual, np.inf), axis=-1)
-        median = np.take_along_axis(ranked, (good.sum(-1) // 2)[..., None], -1)[..., 0]
+        offset = (_OFFSETS[k[0]] + frac * (_OFFSETS[1] - _OFFSETS[0])) * half  # (S, M) px
+        good = np.isfinite(distance.min(0)) & (hi - lo > 16.0)
+        edge = base + offset[..., None] * n
+        normal, c = _fit_lines(edge, good.astype(float))
+        # one pass of outlier rejection: edge points off the line by over 4.5 median residuals (at least 0.3 px)
+        residual = np.abs(edge[..., 0] * normal[:, 0] + edge[..., 1] * normal[:, 1] - c)
+        ranked = np.sort(np.where(good, residual, np.inf), axis=0)
+        median = np.take_along_axis(ranked, (good.sum(0) // 2)[None], 0)[0]
         spread = np.where(np.isfinite(median), median, 0.0)
-        weights = (good & (residual <= np.maximum(4.5 * spread, 0.3)[..., None])).astype(float)
-        normal, c = _fit_lines(edge, weights)
-        enough = (weights.sum(-1) >= 4).all(-1)
+        weights = good & (residual <= np.maximum(4.5 * spread, 0.3))
+        normal, c = _fit_lines(edge, weights.astype(float))
+        enough = (weights.sum(0) >= 4).reshape(K, 4).all(-1)
         # corner j is where side j - 1 meets side j
+        normal, c = normal.reshape(K, 4, 2), c.reshape(K, 4)
         n1, c1 = np.roll(normal, 1, axis=1), np.roll(c, 1, axis=1)
         det = n1[..., 0] * normal[..., 1] - n1[..., 1] * normal[..., 0]
         safe = np.where(np.abs(det) > 1e-6, det, 1.0)
         corner = np.stack([(c1 * normal[..., 1] - n1[..., 1] * c) / safe, (n1[..., 0] * c - c1 * normal[..., 0]) / safe], -1)
         moved = np.linalg.norm(corner - start, axis=-1).max(-1)
-        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * length.min(-1) / cells + 1.0)
+        shortest = length.reshape(K, 4).min(-1)
+        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * shortest / cells + 1.0)
         fitted &= ok
         q = np.where(ok[:, None, None], corner, q)
     return np.where(fitted[:, None, None], q, start), fitted
