@@ -197,3 +197,172 @@ def test_rules_documented():
 
     for phrase in ('"none"', "finite", "boolean", "[-180, 180]"):
         assert phrase in config.__doc__
+
+
+# ---------------------------------------------------------------- hostile input (issue 18: #9, #11, #15, #17)
+
+import os
+import signal
+import stat
+import sys
+import threading
+
+from uvservo.cli import main as cli_main
+from uvservo.config import MAX_CONFIG_BYTES, MAX_NESTING, apply_overrides, read_toml
+
+
+@pytest.fixture
+def no_hang():
+    """Fail, instead of hanging, when a read blocks for more than 10 s."""
+    if not hasattr(signal, "SIGALRM") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def fail(signum, frame):
+        raise AssertionError("reading the config blocked")
+
+    old = signal.signal(signal.SIGALRM, fail)
+    signal.alarm(10)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@pytest.mark.parametrize("depth", [MAX_NESTING + 1, 100_000])
+def test_deeply_nested_file_is_a_config_error(tmp_path, depth):
+    path = write(tmp_path, BASE_TOML + "[run]\nseed = " + "[" * depth + "]" * depth + "\n")
+    with pytest.raises(ConfigError, match=rf"nests arrays or tables .*{MAX_NESTING}"):
+        load_config(path)
+
+
+def test_deeply_nested_dotted_key_in_a_file_is_a_config_error(tmp_path):
+    for line in ("a" + ".a" * 100_000 + " = 1", "[a" + ".a" * 100_000 + "]", "[[a" + ".a" * 100_000 + "]]"):
+        with pytest.raises(ConfigError, match=rf"line {BASE_TOML.count(chr(10)) + 1} nests tables more than"):
+            load_config(write(tmp_path, BASE_TOML + line + "\n"))
+
+
+def test_dots_in_values_and_comments_are_not_keys(tmp_path):
+    text = BASE_TOML.replace('name = "broyden"', 'name = "broyden"  # ' + "." * 100) + "[scenario]\n#" + "a." * 50 + "\n"
+    assert load_config(write(tmp_path, text)).estimator.name == "broyden"
+
+
+def test_nesting_within_the_limit_is_read(tmp_path):
+    depth = MAX_NESTING - 1  # the document itself is one level
+    data = read_toml(write(tmp_path, "v = " + "[" * depth + "]" * depth + "\n"))
+    assert isinstance(data["v"], list)
+
+
+@pytest.mark.parametrize(
+    "override",
+    ["run.seed=" + "[" * 100_000 + "]" * 100_000, "run.seed=" + "[" * (MAX_NESTING + 1) + "]" * (MAX_NESTING + 1), "a" + ".a" * 100_000 + "=1"],
+)
+def test_deeply_nested_set_is_a_config_error(tmp_path, override):
+    with pytest.raises(ConfigError, match=r"--set .*(nest|deep)"):
+        load_config(write(tmp_path, BASE_TOML), [override][:1])
+
+
+def test_deeply_nested_config_exits_2_from_the_command_line(tmp_path, capsys):
+    path = write(tmp_path, BASE_TOML + "[run]\nseed = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    assert cli_main(["run", str(path)]) == 2
+    assert cli_main(["run", str(write(tmp_path, BASE_TOML)), "--set", "run.seed=" + "[" * 100_000]) == 2
+    err = capsys.readouterr().err
+    assert "nests arrays or tables" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("elements", ["[27]", "[-1]", "[]", "[0, 5, 99]"])
+def test_trifocal_elements_out_of_range_or_empty_is_a_config_error(tmp_path, elements):
+    extra = BASE_TOML.replace('name = "image-points"', f'name = "trifocal"\nelements = {elements}')
+    with pytest.raises(ConfigError, match=r"feature\.elements: .*0\.\.26"):
+        Pipeline.from_config(load_config(write(tmp_path, extra)))
+
+
+def test_trifocal_elements_in_range_are_accepted(tmp_path):
+    extra = BASE_TOML.replace('name = "image-points"', 'name = "trifocal"\nelements = [0, 26, 5]')
+    assert Pipeline.from_config(load_config(write(tmp_path, extra))).feature.config.elements == (0, 26, 5)
+
+
+@pytest.mark.parametrize(
+    "setting, pattern",
+    [
+        ("dt_s = 5e-324", r"run\.dt_s: .*must lie in \[1e-06, 3600\] seconds \(every command .*got 5e-324"),
+        ("dt_s = 1e300", r"run\.dt_s: .*must lie in \[1e-06, 3600\] seconds"),
+        ("dt_s = 0", r"run\.dt_s: .*must lie in \[1e-06, 3600\] seconds"),
+        ("exploration_step_rad = 5e-324", r"run\.exploration_step_rad: .*must lie in \[1e-09, 1\] rad \(the Jacobian"),
+        ("exploration_step_rad = 10.0", r"run\.exploration_step_rad: .*must lie in \[1e-09, 1\] rad"),
+        ("noise_dither_rad = 5e-324", r"run\.noise_dither_rad: .*must lie in \[1e-09, 1\] rad"),
+        ("teach_baseline_rad = 7.0", r"run\.teach_baseline_rad: Input should be less than or equal to 1"),
+        ("diverge_factor = 1e300", r"run\.diverge_factor: Input should be less than or equal to"),
+        ("max_iterations = 1000000000000", r"run\.max_iterations: Input should be less than or equal to"),
+    ],
+)
+def test_settings_that_scale_commands_are_bounded(tmp_path, setting, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        load_config(write(tmp_path, BASE_TOML + f"[run]\n{setting}\n"))
+
+
+def test_bounds_are_in_the_field_descriptions():
+    assert "[1e-06, 3600]" in RunConfig.model_fields["dt_s"].description
+    assert "[1e-09, 1] rad" in RunConfig.model_fields["exploration_step_rad"].description
+
+
+def test_bounded_settings_keep_every_value_in_use(tmp_path):
+    cfg = load_config(
+        write(tmp_path, BASE_TOML + "[run]\ndt_s = 0.001\nexploration_step_rad = 0.05\nteach_baseline_rad = 0\n")
+    )
+    assert (cfg.run.dt_s, cfg.run.exploration_step_rad, cfg.run.teach_baseline_rad) == (0.001, 0.05, 0.0)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_fifo_is_refused_without_blocking(tmp_path, no_hang):
+    fifo = tmp_path / "c.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="is a FIFO .*regular file"):
+        load_config(fifo)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero here")
+def test_device_is_refused_without_reading_it(no_hang):
+    with pytest.raises(ConfigError, match="'/dev/zero' is a character device"):
+        load_config("/dev/zero")
+
+
+def test_regular_file_turned_into_a_fifo_is_refused_after_opening(tmp_path, monkeypatch, no_hang):
+    # the path is a FIFO by the time it is opened: O_NONBLOCK keeps open() from waiting, fstat refuses it
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    real_stat = os.stat
+    regular = real_stat(write(tmp_path, BASE_TOML))
+    monkeypatch.setattr(os, "stat", lambda p, *a, **k: regular if str(p) == str(fifo) else real_stat(p, *a, **k))
+    with pytest.raises(ConfigError, match="is a FIFO"):
+        read_toml(fifo)
+
+
+def test_oversized_file_is_refused(tmp_path):
+    path = tmp_path / "big.toml"
+    with open(path, "wb") as f:
+        f.write(BASE_TOML.encode())
+        f.write(b"#" * (MAX_CONFIG_BYTES + 1))
+    with pytest.raises(ConfigError, match="larger than 4 MiB"):
+        load_config(path)
+
+
+def test_utf8_bom_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="UTF-8 byte-order mark"):
+        load_config(write(tmp_path, b"\xef\xbb\xbf" + BASE_TOML.encode()))
+
+
+@pytest.mark.parametrize("value", ["0.3\nrun.seed=5", "0.3\r\n", "0.3\rx"])
+def test_set_value_with_a_line_break_is_an_error(tmp_path, value):
+    with pytest.raises(ConfigError, match=r"--set 'control.gain': the override holds a line break"):
+        load_config(write(tmp_path, BASE_TOML), [f"control.gain={value}"])
+    with pytest.raises(ConfigError, match="line break"):
+        apply_overrides({}, [f"control.gain={value}"])
+
+
+def test_misspelt_alias_gets_a_suggestion(tmp_path):
+    with pytest.raises(ConfigError, match=r"control\.lamda: unknown key 'lamda'; did you mean 'lambda'\?"):
+        build(tmp_path, overrides=["control.lamda=0.3"])

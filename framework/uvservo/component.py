@@ -109,6 +109,17 @@ def _loc(loc) -> str:
     return ".".join(str(p) for p in loc)
 
 
+def _spellings(fields) -> list[str]:
+    """The names of ``fields`` and, for pydantic fields, their aliases (``lambda`` for ``gain``)."""
+    out = list(fields)
+    if isinstance(fields, Mapping):
+        for info in fields.values():
+            alias = getattr(info, "validation_alias", None)
+            choices = getattr(alias, "choices", None) or [alias, getattr(info, "alias", None)]
+            out += [c for c in choices if isinstance(c, str) and c not in out]
+    return out
+
+
 def format_validation_error(err: ValidationError, prefix: str = "", fields=None) -> str:
     """One line per problem: ``key.path: what was expected (got ...)``.
 
@@ -122,7 +133,7 @@ def format_validation_error(err: ValidationError, prefix: str = "", fields=None)
             key = str(e["loc"][-1]) if e["loc"] else ""
             msg = f"unknown key '{key}'"
             if fields:
-                close = difflib.get_close_matches(key, list(fields), n=1)
+                close = difflib.get_close_matches(key, _spellings(fields), n=1)
                 if close:
                     msg += f"; did you mean '{close[0]}'?"
                 msg += f" Expected one of: {', '.join(sorted(fields))}"

@@ -6,10 +6,10 @@ The rules every model here follows are those of
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, field_validator
 
 from uvservo.component import MODEL_CONFIG, ComponentConfig, check_value
 from uvservo.kinds import KINDS
@@ -47,10 +47,25 @@ def _count_set_by_noise(description: str) -> Any:
     return Field(None, ge=1, description=description)
 
 
+def _within(low: float, high: float, unit: str, why: str) -> AfterValidator:
+    """A check that a value (None passes) lies in ``[low, high]``, its message saying why the bound is there."""
+
+    def check(value):
+        if value is not None and not low <= value <= high:
+            raise ValueError(f"must lie in [{low:g}, {high:g}] {unit} ({why}); got {value!r}")
+        return value
+
+    return AfterValidator(check)
+
+
+#: a joint displacement the loop makes on its own, rad, bounded by :data:`JOINT_STEP_RAD_RANGE`
+_JointStep = _within(*JOINT_STEP_RAD_RANGE, "rad", "the Jacobian is a feature change divided by a joint step")
+
+
 def _joint_step(default: float | None, description: str) -> Any:
-    """A joint displacement the loop makes on its own, rad, bounded by :data:`JOINT_STEP_RAD_RANGE`."""
+    """The field of a joint displacement the loop makes on its own (its type carries :data:`_JointStep`)."""
     low, high = JOINT_STEP_RAD_RANGE
-    return Field(default, ge=low, le=high, description=f"{description}; in [{low:g}, {high:g}] rad")
+    return Field(default, description=f"{description}; in [{low:g}, {high:g}] rad")
 
 
 class ScenarioConfig(_Model):
@@ -113,10 +128,8 @@ class RunConfig(_Model):
         1000, gt=0, le=MAX_ITERATIONS, description=f"steps of the loop at most (1 to {MAX_ITERATIONS:,})"
     )
     seed: int = Field(0, ge=0, description="seed of every random draw of the run (noise, outliers, samples)")
-    dt_s: float = Field(
+    dt_s: Annotated[float, _within(*DT_S_RANGE, "seconds", "every command is a velocity over the period")] = Field(
         1.0,
-        ge=DT_S_RANGE[0],
-        le=DT_S_RANGE[1],
         description=f"control period, seconds, in [{DT_S_RANGE[0]:g}, {DT_S_RANGE[1]:g}]: every command is a velocity "
         "over it, so a period near zero would scale commands without bound",
     )
@@ -142,13 +155,13 @@ class RunConfig(_Model):
         description="pairs of opposite small joint displacements at the start whose views measure the image errors "
         "that depend on the pose and that still frames do not show (rendering, pixel quantization); 0: none",
     )
-    noise_dither_rad: float = _joint_step(
+    noise_dither_rad: Annotated[float, _JointStep] = _joint_step(
         0.002, "displacement of every joint in each dithered view, rad (a pixel or two of image motion)"
     )
     diverge_factor: float = Field(
         50.0, gt=1, le=1e12, description="diverged when the feature error exceeds this times its initial value"
     )
-    exploration_step_rad: float | None = _joint_step(
+    exploration_step_rad: Annotated[float | None, _JointStep] = _joint_step(
         None,
         "joint displacement of each orthogonal exploratory motion, rad (the Jacobian is a feature change divided by "
         "it); default: 1e-3 rad (the paper's small motion) without image noise, else 0.1 rad per px of noise, at "

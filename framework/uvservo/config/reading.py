@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import codecs
 import os
+import re
 import stat
 import sys
 from pathlib import Path
@@ -104,7 +105,26 @@ def _decode(raw: bytes, where: str) -> str:
         ) from None
 
 
+_KEY = re.compile(r"[\w.\-\s\"']+")
+
+
+def _check_key_depth(text: str, where: str) -> None:
+    """Refuse a dotted key or table header deeper than :data:`MAX_NESTING` before TOML reads it.
+
+    The TOML reader spends memory growing with the square of a dotted key's
+    depth: a line ``a.a.a...= 1`` of 100,000 parts would exhaust it.
+    """
+    for number, line in enumerate(text.splitlines(), 1):
+        head = line.lstrip()
+        if head.count(".") < MAX_NESTING:
+            continue
+        key = head[1:].split("]", 1)[0] if head.startswith("[") else head.split("=", 1)[0]
+        if key.count(".") >= MAX_NESTING and _KEY.fullmatch(key.strip("[ ")):
+            raise ConfigError(f"{where}: line {number} nests tables more than {MAX_NESTING} levels deep")
+
+
 def _loads(text: str, where: str) -> dict[str, Any]:
+    _check_key_depth(text, where)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
