@@ -7,7 +7,7 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from uvservo.errors import DegenerateGeometryError
 from uvservo.geometry import trifocal_raw, trifocal_six_point
@@ -44,6 +44,18 @@ class TrifocalFeatureConfig(FrameFeatureConfig):
     )
     zero_tolerance: float = Field(1e-9, gt=0, description="|element| below this counts as zero in 'auto'")
 
+    @field_validator("elements")
+    @classmethod
+    def _check_elements(cls, value):
+        if isinstance(value, tuple):
+            bad = [i for i in value if not 0 <= i < 27]
+            if bad or not value:
+                found = f"{bad[0]!r} is out of range" if bad else "none are given"
+                raise ValueError(
+                    f"explicit elements are indices into T.reshape(27), each in 0..26 (at least one); {found}"
+                )
+        return value
+
 
 class TrifocalFeature(FrameFeature):
     """``s``: elements of the unit-norm trifocal tensor ``T(initial, current, desired)``.
@@ -60,11 +72,6 @@ class TrifocalFeature(FrameFeature):
     def __init__(self, config=None, **params):
         super().__init__(config, **params)
         self.fallbacks = 0
-        c = self.config
-        if isinstance(c.elements, tuple):
-            bad = [i for i in c.elements if not 0 <= i < 27]
-            if bad or not c.elements:
-                raise DegenerateGeometryError(f"trifocal elements must be indices in 0..26, got {list(c.elements)}")
 
     def values(self, P_current):
         T = self._tensor_map @ P_current.reshape(12)
