@@ -26,7 +26,7 @@ from uvservo_plugins._tags import (
     tag_cells,
     tag_image,
 )
-from uvservo_plugins.feature_extractors.apriltag import AprilTagFeatureExtractor, undistort_pixels
+from uvservo_plugins.feature_extractors.apriltag import AprilTagFeatureExtractor, refine_corners_by_lines, undistort_pixels
 
 SIZE = (640, 480)
 K = intrinsic_matrix(600.0, 320.0, 240.0)
@@ -108,6 +108,24 @@ def test_blur_and_noise_keep_the_corners_within_a_fraction_of_a_pixel():
     out = AprilTagFeatureExtractor().extract(Observation(SIZE, image=np.clip(np.rint(image), 0, 255).astype(np.uint8)))
     assert np.array_equal(out.ids, board.ids)
     assert np.abs(out.xy - truth).max() < TOLERANCE_PX
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_line_fit_recovers_corners_from_a_pixel_off(seed):
+    board = tag_board(2, 3, tag_size_m=0.03)
+    obs, truth = observe(board, facing([0, 0, 0.45], [20, -15, 25], board_centred(board)))
+    rng = np.random.default_rng(seed)
+    rough = truth.reshape(-1, 4, 2) - 0.5 + rng.uniform(-1.0, 1.0, (6, 4, 2))  # OpenCV's coordinates, a pixel off
+    refined, fitted = refine_corners_by_lines(obs.image, rough, cells=8)
+    assert fitted.all()
+    assert np.abs(refined.reshape(-1, 2) + 0.5 - truth).max() < TOLERANCE_PX
+
+
+def test_a_tag_whose_sides_cannot_be_fitted_keeps_its_corners():
+    blank = np.full((100, 100), 128, np.uint8)
+    quad = np.array([[[20.0, 20.0], [60.0, 20.0], [60.0, 60.0], [20.0, 60.0]]])
+    refined, fitted = refine_corners_by_lines(blank, quad, cells=8)
+    assert not fitted.any() and np.array_equal(refined, quad)
 
 
 # ----------------------------------------------------------------- ids and missing tags
@@ -254,6 +272,8 @@ def test_a_board_texture_shows_its_tags_where_its_corners_say():
     corners, ids, _ = detector.detectMarkers(face.texture)
     found = {int(i): c.reshape(4, 2) + 0.5 for c, i in zip(corners, ids.ravel())}
     assert sorted(found) == [0, 1, 2, 3]
+    # printed at its resolution, the tags have their size: 8 px a cell, 8 cells in 4 cm
+    assert face.dots_per_inch == pytest.approx(8 * 8 / 0.04 * 0.0254)
     for t in range(4):
         assert np.abs(found[t] - face.corners_face[4 * t : 4 * t + 4, :2] * face.pixels_per_m).max() < 1.0
 

@@ -140,7 +140,8 @@ def test_colour_frames_are_rgb(recording):
 
 def test_close_releases_the_file_and_is_safe_to_repeat(recording):
     path, _ = recording
-    camera = VideoCamera(source=str(path))
+    camera = VideoCamera(source=path)  # a path object is a file's path too
+    assert camera.config.source == str(path)
     camera.capture()
     camera.close()
     camera.close()

@@ -163,6 +163,11 @@ class TagFace:
         return (w / self.pixels_per_m, h / self.pixels_per_m)
 
     @property
+    def dots_per_inch(self) -> float:
+        """The print resolution at which the texture's tags have their size (``cv2.imwrite`` the texture, print at this)."""
+        return self.pixels_per_m * 0.0254
+
+    @property
     def outline_face(self) -> np.ndarray:
         """``(4, 3)`` corners of the whole face in its frame: top-left, top-right, bottom-right, bottom-left."""
         w, h = self.size_m

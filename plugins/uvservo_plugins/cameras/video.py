@@ -76,6 +76,11 @@ class VideoCameraConfig(ComponentConfig):
     color: bool = Field(False, description="RGB (H, W, 3) images; grey (H, W) ones otherwise")
     backend: str = Field("any", description=f"OpenCV's capture API: one of {', '.join(BACKENDS)}")
 
+    @field_validator("source", mode="before")
+    @classmethod
+    def _path(cls, value):
+        return os.fspath(value) if isinstance(value, os.PathLike) else value
+
     @field_validator("source")
     @classmethod
     def _source(cls, value):
