@@ -153,3 +153,145 @@ def test_runtime_registration_uses_the_same_checks():
         reg.register("cameras", "pinhole", cls)
     reg.register("cameras", "pinhole-copy", cls)
     assert "pinhole-copy" in reg.names("cameras")
+
+
+# ---------------------------------------------------------------- hardware: resources, close(), optional methods
+
+import numpy as np
+from pydantic import Field
+
+from uvservo.component import Component, ComponentConfig
+
+
+class _ArmConfig(ComponentConfig):
+    rate_hz: float = Field(100.0, gt=0)
+
+
+class _Arm(uvservo.Robot):
+    """A robot behind a driver handle, which is not config."""
+
+    Config = _ArmConfig
+    required_resources = ("driver",)
+
+    def __init__(self, config=None, *, resources=None, **params):
+        super().__init__(config, resources=resources, **params)
+        self.driver = self.resources["driver"]
+        self.closed = 0
+
+    n_joints = property(lambda self: 1)
+    joint_limits = property(lambda self: np.array([[-1.0, 1.0]]))
+    q = property(lambda self: np.zeros(1))
+
+    def apply_velocity(self, qdot, dt):
+        self.driver.append((np.asarray(qdot).tolist(), dt))
+
+    def close(self):
+        self.closed += 1
+
+
+def _arm_registry():
+    reg = Registry(entry_points=lambda group: [])
+    reg.register("robots", "arm", _Arm)
+    return reg
+
+
+def test_make_passes_resources_to_a_component_that_declares_them():
+    driver: list = []
+    arm = _arm_registry().make("robot", "arm", resources={"driver": driver}, rate_hz=50)
+    assert arm.driver is driver and arm.resources == {"driver": driver} and arm.config.rate_hz == 50
+    arm.apply_velocity([0.1], 0.5)
+    assert driver == [([0.1], 0.5)]
+    arm.close()
+    assert arm.closed == 1
+
+
+@pytest.mark.parametrize("resources", [None, {}, {"drvier": []}])
+def test_missing_resource_names_it_the_component_and_how_to_pass_it(resources):
+    with pytest.raises(RegistryError) as info:
+        _arm_registry().make("robots", "arm", resources=resources)
+    msg = str(info.value)
+    assert "robot 'arm'" in msg and "resource 'driver'" in msg and "not config" in msg
+    assert "make('robots', 'arm', resources={" in msg
+
+
+def test_module_level_make_takes_resources(monkeypatch):
+    import uvservo.registry as registry
+
+    monkeypatch.setattr(registry, "_default", _arm_registry())
+    assert uvservo.make("robots", "arm", resources={"driver": []}).resources["driver"] == []
+    with pytest.raises(RegistryError, match="resource 'driver'"):
+        uvservo.make("robots", "arm")
+
+
+def test_components_without_resources_are_built_as_before_and_refuse_them():
+    cam = uvservo.make("cameras", "pinhole")
+    assert cam.resources == {} and type(cam).required_resources == ()
+    with pytest.raises(RegistryError, match="camera 'pinhole' takes no resources.*: handle"):
+        uvservo.make("cameras", "pinhole", resources={"handle": object()})
+
+
+def test_direct_construction_checks_resources_too():
+    with pytest.raises(RegistryError, match="component _Arm needs the runtime resource 'driver'"):
+        _Arm()
+    assert _Arm(resources={"driver": []}).resources == {"driver": []}
+
+
+def test_a_class_declaring_resources_must_take_them():
+    class NoResources(_Arm):
+        def __init__(self, config=None):  # neither resources nor **kwargs
+            Component.__init__(self, config)
+
+    class BadDeclaration(_Arm):
+        required_resources = "driver"  # a string, not a tuple
+
+    reg = Registry(entry_points=lambda group: [])
+    with pytest.raises(RegistryError, match="declares required_resources \\('driver',\\).*takes no keyword 'resources'"):
+        reg.register("robots", "no-resources", NoResources)
+    with pytest.raises(RegistryError, match="required_resources must be a tuple of resource names"):
+        reg.register("robots", "bad-declaration", BadDeclaration)
+
+
+def test_close_is_an_interface_method_that_does_nothing_by_default():
+    cam = uvservo.make("cameras", "pinhole")
+    assert cam.close() is None and cam.close() is None  # safe to repeat
+    assert "close" in vars(Component) and "every exit path" in Component.close.__doc__
+
+
+def test_add_reference_samples_is_an_interface_method_with_a_default():
+    est = uvservo.make("jacobian_estimators", "broyden")
+    assert type(est).add_reference_samples is uvservo.JacobianEstimator.add_reference_samples
+    est.reset(2, 3)
+    assert est.add_reference_samples(np.zeros((4, 2)), np.zeros((4, 3))) is None
+    # the built-in that uses the samples overrides it with the interface's signature
+    lsq = uvservo.load("jacobian_estimators", "least-squares")
+    assert lsq.add_reference_samples is not uvservo.JacobianEstimator.add_reference_samples
+
+
+def test_registry_checks_the_signatures_of_close_and_add_reference_samples():
+    class BadClose(_Arm):
+        def close(self, force):  # callers pass nothing
+            pass
+
+    class GoodEstimator(uvservo.JacobianEstimator):
+        def reset(self, n_joints, n_features):
+            pass
+
+        def update(self, q, s):
+            pass
+
+        def jacobian(self, q):
+            return np.zeros((1, 1))
+
+        def add_reference_samples(self, q, s):
+            pass
+
+    class BadEstimator(GoodEstimator):
+        def add_reference_samples(self, samples):
+            pass
+
+    reg = Registry(entry_points=lambda group: [])
+    with pytest.raises(RegistryError, match="extra argument 'force' has no default"):
+        reg.register("robots", "bad-close", BadClose)
+    reg.register("jacobian_estimators", "good", GoodEstimator)
+    with pytest.raises(RegistryError, match="add_reference_samples.*does not match JacobianEstimator"):
+        reg.register("jacobian_estimators", "bad", BadEstimator)
