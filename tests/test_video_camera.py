@@ -76,6 +76,20 @@ def test_replay_gives_each_frames_corners_and_timestamps(recording):
     assert np.linalg.norm(truth[-1] - truth[0], axis=1).min() > 20
 
 
+def test_the_loops_sensing_reads_the_replay_in_a_fixed_point_order(recording):
+    from uvservo.servo.sensing import Sensing
+
+    path, truth = recording
+    camera = VideoCamera(source=str(path))
+    sensing = Sensing(camera, AprilTagFeatureExtractor(tag_ids=tuple(BOARD.tag_ids)))
+    sensing.reset()
+    for k in range(3):
+        points = sensing.points()
+        assert points.shape == (len(BOARD.ids), 2) and np.abs(points - truth[k]).max() < 0.5
+    assert np.array_equal(sensing.ids, BOARD.ids)
+    camera.close()
+
+
 def test_the_end_of_a_file_is_an_error_naming_it(recording):
     path, _ = recording
     camera = VideoCamera(source=str(path))

@@ -99,7 +99,8 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
         ge=3,
         description="the smallest window of the detector's adaptive threshold, px (odd); windows of min, min + step, "
         "... up to max are each tried. The default, one window of 23 px, finds as many tags as OpenCV's 3, 13 and 23 "
-        "down to tags of about 15 px, in a third of the time; smaller windows help with uneven light",
+        "down to tags of about 20 px a side (a few fewer of 15 px), in a third of the time; smaller windows help with "
+        "uneven light",
     )
     threshold_window_max_px: int = Field(23, ge=3, description="the largest window of the adaptive threshold, px")
     threshold_window_step_px: int = Field(10, ge=1, description="step between the adaptive threshold's windows, px")
