@@ -241,6 +241,8 @@ def test_box_faces_out_of_view_are_missing():
 
 def test_angled_boards_are_found_on_both_boards():
     target = angled_boards(fold_deg=60, tag_size_m=0.04)
+    hinge, outer = target.faces[1].T_target_face[:3, 3], target.faces[1].T_target_face[:3, :3] @ [target.faces[1].size_m[0], 0, 0]
+    assert hinge[2] == 0.0 and outer[2] > 0.05  # the outer edges lie behind the hinge, seen from -z
     obs, truth = observe(target, facing([0, -0.04, 0.55], [0, 0, 0]))
     out = AprilTagFeatureExtractor(tag_ids=tuple(target.tag_ids)).extract(obs)
     assert not out.missing.any()

@@ -401,13 +401,14 @@ def angled_boards(
     dictionary: str = DEFAULT_DICTIONARY,
     pixels_per_cell: int = 16,
 ) -> TagTarget:
-    """Two boards hinged along a vertical edge, opened toward the viewer like a book: a non-planar target.
+    """Two boards meeting at a vertical hinge that points toward the viewer, like a roof's ridge: a non-planar target.
 
     Parameters
     ----------
     fold_deg : float
         How far from flat: each board is turned by ``fold_deg / 2`` about the hinge (the target's y axis),
-        its outer edge toward the viewer at -z; in (0, 180).
+        its outer edge away from the viewer at -z (to +z); in (0, 180). Both boards face the viewer while it
+        stays within ``90 - fold_deg / 2`` degrees of the target's -z axis.
     rows, cols, tag_size_m, gap_m, margin_m, first_id, dictionary, pixels_per_cell
         As :func:`tag_board`, for each board; the left board's tags come first.
 
@@ -422,7 +423,7 @@ def angled_boards(
     left = _face(np.eye(4), rows, cols, first_id, tag_size_m, gap, margin, dictionary, pixels_per_cell)
     width = left.size_m[0]
     half = fold_deg / 2.0
-    # the left board ends at the hinge; turning about y by +half brings its outer edge toward -z
+    # the left board ends at the hinge; turning about y by +half takes its outer edge to +z, away from the viewer
     T_left = make_transform(euler_xyz_deg([0.0, half, 0.0])) @ make_transform(None, np.array([-width, 0.0, 0.0]))
     T_right = make_transform(euler_xyz_deg([0.0, -half, 0.0]))
     left = TagFace(T_left, left.texture, left.pixels_per_m, left.tag_ids, left.corners_face)
