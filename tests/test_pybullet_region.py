@@ -165,3 +165,91 @@ def test_the_box_is_whole_pixels_in_the_image_over_every_marker_pixel_or_there_i
     assert not b[~inside].any()
     # TinyRenderer's rounding: a rim pixel or so of a marker drawn otherwise, never a marker more or less
     assert int((a != b).sum()) <= 4 * max(n, 1)
+
+
+# ------------------------------------------------------------------ through a lens (camera.distortion)
+
+WEBCAM = [-0.25, 0.08, 0.0, 0.0, 0.0]
+
+
+def test_no_distortion_is_bit_identical():
+    """distortion all zero (the default, or given) draws exactly what the camera drew before lenses existed:
+    the same draws, the same pixels."""
+    default, _, draws = _cameras()
+    zeros, _, zero_draws = _cameras(distortion=[0, 0, 0, 0, 0])
+    scene = Scene(DEFAULT_TARGET_POINTS_M)
+    for T in [np.eye(4), make_transform(euler_xyz_deg([5, -4, 120]), [0.1, -0.05, 0.2])]:
+        np.testing.assert_array_equal(default.render(T, scene).image, zeros.render(T, scene).image)
+    assert draws == zero_draws and draws[0] != SIZE
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    tilt=st.tuples(*[st.floats(-12, 12)] * 2),
+    roll=st.floats(-180, 180),
+    shift=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-0.3, 0.5)),
+)
+def test_through_a_lens_the_markers_box_gives_the_centroids_of_the_whole_canvas(tilt, roll, shift):
+    """With a lens, TinyRenderer draws the box of the ideal image around the markers (on the lens's canvas,
+    which reaches beyond the image), or the whole canvas; the warped image's markers are those of the whole
+    canvas warped, their centroids within 0.05 px."""
+    boxed, full, draws = _cameras(distortion=WEBCAM)
+    blobs = uvservo.make("feature_extractors", "blobs")
+    scene = Scene(DEFAULT_TARGET_POINTS_M)
+    T = make_transform(euler_xyz_deg([*tilt, roll]), list(shift))
+    a, b = blobs.extract(full.render(T, scene)), blobs.extract(boxed.render(T, scene))
+    assert a.missing.tolist() == b.missing.tolist()
+    seen = ~a.missing
+    if seen.any():
+        assert np.max(np.abs(a.xy[seen] - b.xy[seen])) <= 0.05
+    from uvservo_plugins.cameras._model import lens_warp
+
+    canvas = lens_warp(boxed.K, WEBCAM, *SIZE).canvas
+    box = boxed._marker_box(T, scene.points_world, canvas)
+    event("whole canvas" if box is None else "box")
+    if box is None:
+        assert draws == [(canvas[2] - canvas[0], canvas[3] - canvas[1])]
+    else:
+        x0, y0, x1, y1 = box
+        assert canvas[0] <= x0 < x1 <= canvas[2] and canvas[1] <= y0 < y1 <= canvas[3]
+        assert draws == [(x1 - x0, y1 - y0)]
+
+
+@pytest.mark.parametrize("supersampling, within_px", [(1, 0.25), (2, 0.12)])
+def test_through_a_lens_the_markers_are_at_the_distorted_projection(supersampling, within_px):
+    """TinyRenderer's image warped by the lens: the markers at the distorted projection, as close as the
+    renderer puts them to the pinhole projection without a lens (0.18 px at 1x, 0.08 px at 2x), including a
+    marker beyond the pinhole image's border that the lens brings into view."""
+    from uvservo.math.distortion import distort_pixels
+    from uvservo.math.projection import project_points
+
+    cam = uvservo.make("cameras", "pybullet-camera", distortion=WEBCAM, supersampling=supersampling)
+    blobs = uvservo.make("feature_extractors", "blobs")
+    points = np.vstack([DEFAULT_TARGET_POINTS_M, [[0.65, 0.0, 1.0]]])  # 1020 px without the lens, 973 px with it
+    scene = Scene(points)
+    rng = np.random.default_rng(supersampling)
+    poses = [np.eye(4)] + [
+        make_transform(euler_xyz_deg([*rng.uniform(-5, 5, 2), rng.uniform(-180, 180)]), [*rng.uniform(-0.1, 0.1, 2), rng.uniform(-0.2, 0.1)])
+        for _ in range(3)
+    ]
+    for i, T in enumerate(poses):
+        truth = distort_pixels(project_points(cam.K, T, scene.points_world), cam.K, WEBCAM)
+        found = blobs.extract(cam.render(T, scene))
+        inside = ((truth > 10) & (truth < 990)).all(axis=1)
+        assert not found.missing[inside].any()
+        assert np.max(np.linalg.norm(found.xy[inside] - truth[inside], axis=1)) <= within_px
+        if i == 0:
+            assert inside[-1]
+
+
+@pytest.mark.parametrize("case", ["no marker", "a marker behind the camera", "the box misses the image"])
+def test_through_a_lens_a_box_that_cannot_be_trusted_renders_the_whole_canvas(case):
+    from uvservo_plugins.cameras._model import lens_warp
+
+    boxed, full, draws = _cameras(distortion=WEBCAM)
+    scene = Scene(_box_points(case))
+    x0, y0, x1, y1 = lens_warp(boxed.K, WEBCAM, *SIZE).canvas
+    assert boxed._marker_box(np.eye(4), scene.points_world, (x0, y0, x1, y1)) is None
+    image = boxed.render(np.eye(4), scene).image
+    assert draws == [(x1 - x0, y1 - y0)]
+    np.testing.assert_array_equal(image, full.render(np.eye(4), scene).image)

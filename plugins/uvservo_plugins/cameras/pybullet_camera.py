@@ -136,7 +136,7 @@ class PybulletCamera(PinholeModelCamera):
 
     def _draw_distorted(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """The lens's image at the supersampled resolution: the ideal image drawn on the warp's canvas (the
-        markers' box of it, or all of it), then warped."""
+        markers' box of it, or all of it), then warped (the pixels the lens brings the box to, or all)."""
         c = self.config
         k = c.supersampling
         warp = lens_warp(self.K, self._lens, c.image_width_px, c.image_height_px, k)
@@ -149,11 +149,12 @@ class PybulletCamera(PinholeModelCamera):
         w, h = k * (x1 - x0), k * (y1 - y0)
         drawn = self._draw(T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m))
         if box is None:
-            canvas = drawn
-        else:
-            canvas = np.zeros(warp.canvas_shape, dtype=np.uint8)
-            canvas[k * (y0 - cy0) : k * (y1 - cy0), k * (x0 - cx0) : k * (x1 - cx0)] = drawn
-        return warp.apply(canvas)
+            return warp.apply(drawn)
+        canvas = np.zeros(warp.canvas_shape, dtype=np.uint8)
+        canvas[k * (y0 - cy0) : k * (y1 - cy0), k * (x0 - cx0) : k * (x1 - cx0)] = drawn
+        # only the pixels the lens brings the box to: the rest of the canvas is background
+        seen = warp.output_box(box)
+        return warp.apply(canvas, [] if seen is None else [seen])
 
     def _draw(self, T_world_cam: np.ndarray, width: int, height: int, projection: list[float]) -> np.ndarray:
         """TinyRenderer's ``height x width`` grey image, background 0."""
