@@ -34,6 +34,25 @@ TRANSITIONAL = {
     "uvservo.estimation.health": "uvservo.config.models",
     "uvservo.estimation": "uvservo.config.models",
 }
+#: the layers of docs/architecture.md, lowest first: a module imports only modules of lower layers and of
+#: its own top-level package (``uvservo.x`` or ``uvservo.x.*``)
+LAYERS = (
+    ("uvservo.errors",),
+    ("uvservo.math",),
+    ("uvservo.geometry", "uvservo.estimation"),
+    ("uvservo.component",),
+    ("uvservo.interfaces",),
+    ("uvservo.kinds",),
+    ("uvservo.registry", "uvservo.config"),
+    ("uvservo.record", "uvservo.output"),
+    ("uvservo.images", "uvservo.plotting"),
+    ("uvservo.servo",),
+    ("uvservo.sim",),
+    ("uvservo.pipeline",),
+    ("uvservo.study", "uvservo.testing"),
+    ("uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments"),
+    ("uvservo.cli",),
+)
 #: the bottom of the component layer: it imports no uvservo module but the errors
 BOTTOM = {"uvservo.component": {"uvservo.errors"}}
 
@@ -245,6 +264,41 @@ def test_pure_core_imports_only_the_pure_core_and_errors(graph):
         if not any(_in(t, a) for a in allowed)
     ]
     assert not bad, "\n".join(bad)
+
+
+def _top(module: str) -> str:
+    return ".".join(module.split(".")[:2])
+
+
+def _layer_of() -> dict[str, int]:
+    return {package: i for i, packages in enumerate(LAYERS) for package in packages}
+
+
+def test_every_framework_module_has_a_layer(graph):
+    g, _ = graph
+    layer = _layer_of()
+    missing = sorted({_top(m) for m in g if m != "uvservo" and _top(m) not in layer})
+    assert not missing, f"add {missing} to LAYERS here and to the layers of docs/architecture.md"
+
+
+def test_modules_import_only_lower_layers_and_their_own_package(graph):
+    g, _ = graph
+    layer = _layer_of()
+    bad = [
+        f"{m} (layer {layer[_top(m)]}) imports {t} (layer {layer[_top(t)]})"
+        for m in sorted(g)
+        if m != "uvservo"
+        for t in sorted(g[m])
+        if _top(t) != _top(m) and layer.get(_top(t), -1) >= layer.get(_top(m), len(LAYERS))
+    ]
+    assert not bad, "\n".join(bad)
+
+
+def test_architecture_doc_lists_the_layers():
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    for packages in LAYERS:
+        for package in packages:
+            assert f"`{package}`" in text, f"docs/architecture.md does not name {package}"
 
 
 def test_bottom_module_imports_only_errors(graph):
