@@ -316,16 +316,3 @@ class ControlLaw(Component):
 
     def reset(self) -> None:
         """Start a run."""
-
-
-# Kept only while servo/loop.py and testing.py still import it: the table of kinds,
-# uvservo.kinds.KINDS, is where each kind's interface is declared (``{k.kind: k.interface
-# for k in KINDS}``). Remove once nothing imports it.
-INTERFACES: dict[str, type[Component]] = {
-    "robots": Robot,
-    "cameras": Camera,
-    "feature_extractors": FeatureExtractor,
-    "projective_features": ProjectiveFeature,
-    "jacobian_estimators": JacobianEstimator,
-    "control_laws": ControlLaw,
-}
