@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -30,23 +29,15 @@ def criteria(noise_px: float) -> tuple[float, float]:
     return (10.0, 1.0) if noise_px >= 1.0 else (5.0, 0.5)
 
 
-def run_goal(job) -> dict:
-    import uvservo
-
-    config_path, overrides, rotation_deg, translation_m, points_m = job
-    config = uvservo.load_config(config_path, ["run.progress=false", *overrides])
-    scenario = uvservo.ScenarioConfig(
-        rotation_deg=tuple(rotation_deg), translation_m=tuple(translation_m),
-        points_m=None if points_m is None else tuple(map(tuple, points_m)),
-    )
-    record = uvservo.Pipeline.from_config(config).run(scenario)
+def outcome(row) -> dict:
+    """What the table counts of one goal's :class:`uvservo.study.Row`."""
     return {
-        "status": record.status,
-        "position_mm": 1e3 * record.final_position_error_m,
-        "rotation_deg": record.final_rotation_error_deg,
-        "in_view": not record.points_left_image,
-        "explorations": len(record.explorations),
-        "iterations": record.iterations,
+        "status": row.status,
+        "position_mm": row.position_error_mm,
+        "rotation_deg": row.rotation_error_deg,
+        "in_view": row.points_stayed_in_view,
+        "explorations": row.explorations,
+        "iterations": row.iterations,
     }
 
 
@@ -58,6 +49,8 @@ def target(n: int) -> np.ndarray:
 
 def main(argv=None) -> None:
     from uvservo.math.goals import sample_goals
+    from uvservo.study import Executor, run_all
+    from uvservo.study.goals import goal_jobs
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-n", type=int, default=200, help="random goals (seed 0)")
@@ -69,6 +62,7 @@ def main(argv=None) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
 
+    executor = Executor(args.workers)
     points = None if args.points == 6 else target(args.points)
     goals = sample_goals(args.n, seed=0, points_m=points)
     print(
@@ -79,11 +73,9 @@ def main(argv=None) -> None:
     print("|---:|---|---:|---:|---:|---:|---|---:|")
     for noise in args.noise_px:
         overrides = [f"camera.noise_std_px={noise}", f"camera.outlier_fraction={args.outliers}", *args.set]
-        pts = None if points is None else points.tolist()
-        jobs = [(args.config, overrides, goals.rotation_deg[i].tolist(), goals.translation_m[i].tolist(), pts) for i in range(args.n)]
+        jobs = goal_jobs(args.config, overrides, goals, pivot=False, points_m=points)
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            rows = list(pool.map(run_goal, jobs, chunksize=max(1, args.n // (8 * args.workers))))
+        rows = [outcome(row) for row in run_all(jobs, executor)]
         wall = time.perf_counter() - t0
         pos, rot = criteria(noise)
         ok = [r["status"] == "converged" and r["in_view"] and r["position_mm"] < pos and r["rotation_deg"] < rot for r in rows]

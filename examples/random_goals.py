@@ -8,7 +8,9 @@ x, y +-0.15 m, z -0.20..+0.45 m, the target fully in view at the goal.
     python examples/random_goals.py -n 50 --set control.beta=0.5 --set estimator.name=broyden
 
 ``--set`` overrides are applied to the config as in ``uvservo run``; the
-``[scenario]`` table of the config is replaced by each goal.
+``[scenario]`` table of the config is replaced by each goal. The goals run
+through the study harness (``uvservo.study.run_all`` on its executor, one
+``uvservo.study.Row`` per goal).
 """
 
 from __future__ import annotations
@@ -19,13 +21,14 @@ import statistics
 import sys
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 import uvservo
 from uvservo.math.goals import DEFAULT_TRANSLATION_BOX_M, sample_goals
+from uvservo.study import Executor, Row, run_all
+from uvservo.study.goals import first_step_points_left, goal_jobs
 
 REFERENCE_CONFIG = Path(__file__).resolve().parent / "configs" / "reference_kinematic.toml"
 #: a converged run must also keep its points in view and retreat less than this
@@ -36,26 +39,20 @@ def _finite(value):
     return None if value is None or not np.isfinite(value) else float(value)
 
 
-def run_goal(config_path: str, overrides: list[str], index: int, rotation_deg, translation_m, pivot: str) -> dict:
-    """Run one goal; a JSON-able row of its outcome."""
-    config = uvservo.load_config(config_path, ["run.progress=false", *overrides])
-    scenario = uvservo.ScenarioConfig(rotation_deg=tuple(rotation_deg), translation_m=tuple(translation_m), pivot=pivot)
-    t0 = time.perf_counter()
-    record = uvservo.Pipeline.from_config(config).run(scenario)
-    elapsed = time.perf_counter() - t0
-    left = [k for k, p in enumerate(record.points) if np.any(~np.isfinite(p))]
+def goal_row(row: Row) -> dict:
+    """A JSON-able row of one goal's outcome (None where not measured)."""
     return {
-        "index": index,
-        "status": record.status,
-        "reason": record.reason,
-        "iterations": record.iterations,
-        "explorations": len(record.explorations),
-        "final_position_error_m": _finite(record.final_position_error_m),
-        "final_rotation_error_deg": _finite(record.final_rotation_error_deg),
-        "max_retreat_m": _finite(record.max_retreat_m),
-        "points_left_image": record.points_left_image,
-        "first_step_points_left": left[0] if left else None,
-        "wall_time_s": elapsed,
+        "index": row["index"],
+        "status": row.status,
+        "reason": row.reason,
+        "iterations": row.iterations,
+        "explorations": row.explorations,
+        "final_position_error_m": _finite(row.final_position_error_m),
+        "final_rotation_error_deg": _finite(row.final_rotation_error_deg),
+        "max_retreat_m": _finite(row.max_retreat_m),
+        "points_left_image": row.points_left_image,
+        "first_step_points_left": first_step_points_left(row.arrays["points"]),
+        "wall_time_s": row.wall_time_s,
     }
 
 
@@ -72,16 +69,9 @@ def success(row: dict) -> bool:
 def sweep(n: int, seed: int, config_path=REFERENCE_CONFIG, overrides=(), pivot: str = "camera", workers: int = 1) -> dict:
     """Sample ``n`` goals with ``seed`` and run ``config_path`` on each."""
     goals = sample_goals(n, seed, pivot=pivot)
-    jobs = [
-        (str(config_path), list(overrides), i, goals.rotation_deg[i].tolist(), goals.translation_m[i].tolist(), pivot)
-        for i in range(n)
-    ]
+    jobs = goal_jobs(config_path, overrides, goals, records=("points",))
     t0 = time.perf_counter()
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(run_goal, *zip(*jobs), chunksize=max(1, n // (8 * workers))))
-    else:
-        rows = [run_goal(*job) for job in jobs]
+    rows = [goal_row(row) for row in run_all(jobs, Executor(workers))]
     wall = time.perf_counter() - t0
     for i, row in enumerate(rows):
         row.update(
@@ -172,6 +162,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--out", metavar="FILE", help="write the per-goal results as JSON here")
     args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"--workers takes a number of processes >= 1; got {args.workers}")
     try:
         # fail early on a bad key: component parameters are checked when built
         uvservo.Pipeline.from_config(uvservo.load_config(args.config, args.set))

@@ -2,7 +2,9 @@
 
 - :func:`run` runs one config (a resolved mapping, or a file and ``--set``
   overrides) and returns a :class:`Row`, the one row type of every study;
-  :func:`run_jobs` runs a list of :class:`Job` (what the workers run).
+  :func:`run_jobs` runs a list of :class:`Job` (what the workers run), and
+  :func:`run_all` runs many on an executor and gives their rows in order
+  (the jobs of one config on many goals: :mod:`~uvservo.study.goals`).
 - :class:`Executor` runs many items serially, in worker processes or on Dask
   (a local cluster or a scheduler's address), and is the only pool.
 - The studies are plans of jobs handed to it: :mod:`uvservo.study.compare`
@@ -20,7 +22,7 @@ The studies' modules are imported when first used.
 
 from __future__ import annotations
 
-from uvservo.study.core import Job, Row, run, run_jobs
+from uvservo.study.core import Job, Row, run, run_all, run_jobs
 from uvservo.study.execute import Executor
 
-__all__ = ["Row", "Job", "run", "run_jobs", "Executor"]
+__all__ = ["Row", "Job", "run", "run_jobs", "run_all", "Executor"]

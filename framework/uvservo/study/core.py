@@ -4,8 +4,10 @@
 overrides), runs its scenario in simulation and returns a :class:`Row`: the
 measured outcome, the full summary and, when asked, the record's arrays.
 :func:`run_jobs` runs a list of :class:`Job` in order; it is the one
-function the executor sends to worker processes. ``compare``,
-``reproduce``, ``sweep`` and the example scripts all go through these two.
+function the executor sends to worker processes; :func:`run_all` hands
+a list of jobs to the executor in batches and gives their rows in order.
+``compare``, ``reproduce``, ``sweep`` and the example scripts all go
+through these.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Any, Sequence
 
 from uvservo.config import apply_overrides, parse_config, read_toml
 
-__all__ = ["Row", "Job", "Interrupted", "run", "run_jobs", "resolve", "config_hash", "json_dumps", "number", "finite"]
+__all__ = ["Row", "Job", "Interrupted", "run", "run_jobs", "run_all", "resolve", "config_hash", "json_dumps", "number", "finite"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -295,6 +297,37 @@ def run_jobs(jobs: Sequence[Job]) -> list[Row]:
             raise KeyboardInterrupt
         out.append(row)
     return out
+
+
+def run_all(jobs: Sequence[Job], executor: Any = None) -> list[Row]:
+    """Run ``jobs`` on ``executor`` (an :class:`~uvservo.study.execute.Executor`; default this process); their rows, in the jobs' order.
+
+    The jobs go to the workers in batches (:func:`~uvservo.study.execute.chunks`).
+    Each row depends on its job alone, so every executor gives the same rows.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Ctrl-C, or a run that ended ``interrupted``.
+    concurrent.futures.process.BrokenProcessPool
+        A worker process died.
+    """
+    from uvservo.study.execute import Executor, chunks
+
+    executor = executor if executor is not None else Executor()
+    jobs = list(jobs)
+    workers = executor.workers if executor.parallel else 1
+    batches = chunks(jobs, max(1, len(jobs) // (8 * workers)), workers) if executor.parallel else [jobs]
+    starts = [0]
+    for batch in batches:
+        starts.append(starts[-1] + len(batch))
+    rows: list[Row | None] = [None] * len(jobs)
+
+    def on_done(i: int, batch_rows: list[Row]) -> None:
+        rows[starts[i] : starts[i] + len(batch_rows)] = batch_rows
+
+    executor.run(run_jobs, batches, on_done)
+    return rows  # type: ignore[return-value]
 
 
 def finite(value: Any) -> bool:

@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence, TextIO
 
 from uvservo.errors import ConfigError
 
-__all__ = ["Executor", "dask_distributed", "held_signals"]
+__all__ = ["Executor", "chunks", "dask_distributed", "held_signals"]
 
 
 def dask_distributed():
@@ -37,6 +37,20 @@ def dask_distributed():
             "--scheduler and --dask need Dask distributed, which is not installed: pip install 'uvservo[dask]'"
         ) from None
     return distributed
+
+
+def chunks(items: list, size: int, workers: int = 1) -> list[list]:
+    """``items`` in order, in chunks of at most ``size``, smaller toward the end.
+
+    No chunk holds more than an eighth of what is left per worker, so that
+    ``workers`` finish together (the last chunks hold one item each).
+    """
+    out, i = [], 0
+    while i < len(items):
+        n = max(1, min(size, (len(items) - i) // (8 * workers)))
+        out.append(items[i : i + n])
+        i += n
+    return out
 
 
 def _watch_parent(parent: int) -> None:  # pragma: no cover - runs in the worker processes

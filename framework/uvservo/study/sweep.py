@@ -25,6 +25,7 @@ from typing import Any, Callable, TextIO
 
 from uvservo.errors import ConfigError
 from uvservo.study.core import Row, json_dumps, run_jobs
+from uvservo.study.execute import chunks
 from uvservo.study.plan import Sweep, Trial
 from uvservo.study.report import (
     LOST,
@@ -67,17 +68,6 @@ class SweepOutcome:
     def component_errors(self) -> int:
         """Trials that ended ``component_error`` (a component raised an unexpected error)."""
         return sum(r.status == "component_error" for r in self.rows)
-
-
-def chunks(items: list, size: int, workers: int = 1) -> list[list]:
-    """``items`` in chunks of ``size``, smaller toward the end: no chunk holds more than an eighth of what is left
-    per worker, so that the workers finish together (the last chunks hold one trial each)."""
-    out, i = [], 0
-    while i < len(items):
-        n = max(1, min(size, (len(items) - i) // (8 * workers)))
-        out.append(items[i : i + n])
-        i += n
-    return out
 
 
 def run_sweep(
