@@ -26,13 +26,10 @@ PACKAGE = ROOT / "framework" / "uvservo"
 PURE = ("uvservo.math", "uvservo.geometry", "uvservo.estimation")
 FORBIDDEN_IN_PURE = ("uvservo.config", "uvservo.interfaces", "uvservo.registry", "uvservo.kinds", "pydantic")
 #: Lookups kept while callers outside the pure core move to the config layer: ``module -> target`` imported
-#: only inside the module's ``__getattr__`` for one old name. math.goals.random_goals (now
-#: uvservo.config.random_goals) and estimation(.health).HealthConfig (now uvservo.config.HealthConfig).
-#: Delete an entry, and its ``__getattr__``, once nothing imports the old name.
+#: only inside the module's ``__getattr__`` for one old name: math.goals.random_goals (now
+#: uvservo.config.random_goals). Delete an entry, and its ``__getattr__``, once nothing imports the old name.
 TRANSITIONAL = {
     "uvservo.math.goals": "uvservo.config.goals",
-    "uvservo.estimation.health": "uvservo.config.models",
-    "uvservo.estimation": "uvservo.config.models",
 }
 #: the layers of docs/architecture.md, lowest first: a module imports only modules of lower layers and of
 #: its own top-level package (``uvservo.x`` or ``uvservo.x.*``)

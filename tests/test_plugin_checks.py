@@ -4,6 +4,7 @@ Fake plugins are built from the interfaces as they are (every abstract member
 implemented with the interface's own signature), then one member is spoilt.
 """
 
+import abc
 import functools
 import inspect
 import sys
@@ -12,6 +13,7 @@ import types
 import pytest
 from pydantic import BaseModel, ConfigDict
 
+from uvservo.component import Component
 from uvservo.config import ComponentConfig, check_config_model, validate_component_params
 from uvservo.errors import ConfigError, RegistryError, UnknownComponentError
 from uvservo.interfaces import ControlLaw, JacobianEstimator, ProjectiveFeature, Robot
@@ -343,9 +345,41 @@ def test_the_kind_table():
         ("jacobian_estimators", "estimator", "jacobian estimator"),
         ("control_laws", "control", "control law"),
     ]
-    from uvservo.interfaces import INTERFACES
+    assert _kind_table_problems(KINDS) == []
 
-    assert {k.kind: k.interface for k in KINDS} == INTERFACES
+
+def _kind_table_problems(kinds) -> list[str]:
+    """What is wrong with a table of kinds: every interface an abstract Component, groups and tables unique."""
+    problems = []
+    for k in kinds:
+        if not (isinstance(k.interface, type) and issubclass(k.interface, Component)):
+            problems.append(f"{k.kind}: interface {k.interface!r} is not a subclass of Component")
+        elif not (isinstance(k.interface, abc.ABCMeta) and k.interface.__abstractmethods__):
+            problems.append(f"{k.kind}: interface {k.interface.__name__} is not an ABC with abstract members")
+        if k.group != "uvservo." + k.kind:
+            problems.append(f"{k.kind}: group {k.group!r}")
+    for field in ("kind", "group", "table", "label", "interface"):
+        values = [getattr(k, field) for k in kinds]
+        if len(set(values)) != len(values):
+            problems.append(f"{field} repeated")
+    return problems
+
+
+def test_a_spoilt_kind_table_is_caught():
+    class Concrete(Component):
+        pass
+
+    spoilt = (
+        *KINDS,
+        Kind("others", "uvservo.robots", "robot", "other", Concrete),
+        Kind("plain", "uvservo.plain", "plain", "plain", dict),
+    )
+    problems = _kind_table_problems(spoilt)
+    assert "others: interface Concrete is not an ABC with abstract members" in problems
+    assert "plain: interface <class 'dict'> is not a subclass of Component" in problems
+    assert "others: group 'uvservo.robots'" in problems
+    assert {"group repeated", "table repeated"} <= set(problems)
+    assert "kind repeated" not in problems
 
 
 @pytest.mark.parametrize(

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
+from uvservo.config import HealthConfig
 from uvservo.errors import SingularJacobianError
-from uvservo.estimation import HealthConfig, JacobianHealth
+from uvservo.estimation import JacobianHealth
 from uvservo.interfaces import JacobianEstimator
 
 from .kernel import kernel_jacobian_fit

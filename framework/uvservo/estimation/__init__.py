@@ -81,11 +81,3 @@ __all__ = [
     "jacobian_validity",
 ]
 
-
-def __getattr__(name: str):
-    # Transitional, as uvservo.estimation.health.HealthConfig: use uvservo.config.HealthConfig
-    if name == "HealthConfig":
-        from uvservo.config.models import HealthConfig
-
-        return HealthConfig
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -285,12 +285,3 @@ class JacobianHealth:
             self.last_good = J.copy() if type(J) is np.ndarray and J.dtype == np.float64 else np.array(J, dtype=float)
         return J
 
-
-def __getattr__(name: str):
-    # Transitional: HealthConfig is a pydantic model and lives in the config layer
-    # (uvservo.config.HealthConfig); this lookup is kept only until its last importer imports it from there.
-    if name == "HealthConfig":
-        from uvservo.config.models import HealthConfig
-
-        return HealthConfig
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

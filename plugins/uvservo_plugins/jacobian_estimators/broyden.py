@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
+from uvservo.config import HealthConfig
 from uvservo.estimation.broyden import broyden_update
-from uvservo.estimation.health import HealthConfig
 
 from ._base import RecursiveJacobianEstimator
 

@@ -22,7 +22,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from pydantic import Field
 
-from uvservo.estimation.health import HealthConfig
+from uvservo.config import HealthConfig
 from uvservo.estimation.kalman import kalman_jacobian_update, kalman_measurement_matrix
 
 from ._base import RecursiveJacobianEstimator

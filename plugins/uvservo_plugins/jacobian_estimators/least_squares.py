@@ -9,9 +9,10 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.linalg import blas
 
+from uvservo.config import HealthConfig
 from uvservo.errors import ConfigError
 from uvservo.estimation.checks import as_vector, check_sizes
-from uvservo.estimation.health import HealthConfig, jacobian_validity
+from uvservo.estimation.health import jacobian_validity
 from uvservo.estimation.least_squares import LstsqDiagnostics, solve_jacobian_lstsq_unchecked
 from uvservo.estimation.broyden import broyden_update_unchecked
 from uvservo.estimation.memory import SampleMemory

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from uvservo.estimation.health import HealthConfig
+from uvservo.config import HealthConfig
 from uvservo.estimation.rls import rls_update
 
 from ._base import RecursiveJacobianEstimator
