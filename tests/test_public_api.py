@@ -142,3 +142,17 @@ def test_no_plugin_reaches_into_another_objects_private_attributes():
                 continue
             offenders.append(f"{path.name}:{node.lineno} {_ast.unparse(node)}")
     assert not offenders, "\n".join(offenders)
+
+
+def test_every_servo_fault_of_uvservo_errors_ends_a_run_with_a_known_status():
+    import uvservo.errors as errors
+    from uvservo.record import STATUSES
+
+    faults = {
+        name: getattr(errors, name)
+        for name in errors.__all__
+        if isinstance(getattr(errors, name), type) and issubclass(getattr(errors, name), errors.ServoFault)
+    }
+    assert "ComponentFault" in faults and faults["ComponentFault"].status == "component_error"
+    unknown = {name: cls.status for name, cls in faults.items() if cls.status not in STATUSES}
+    assert not unknown, f"statuses not in uvservo.record.STATUSES: {unknown}"

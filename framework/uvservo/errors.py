@@ -17,6 +17,7 @@ __all__ = [
     "SingularJacobianError",
     "UnreachableError",
     "JointLimitError",
+    "ComponentFault",
     "OutputError",
 ]
 
@@ -75,6 +76,16 @@ class JointLimitError(ServoFault):
     """A command would take the robot beyond its joint limits."""
 
     status = "joint_limit"
+
+
+class ComponentFault(ServoFault):
+    """A component returned what its interface does not allow (a command of
+    the wrong length, a NaN feature); the run ends as ``component_error``.
+
+    The message says which component returned what, and what was expected.
+    """
+
+    status = "component_error"
 
 
 class OutputError(UvservoError, OSError):
