@@ -231,6 +231,31 @@ def test_a_box_target_is_found_on_each_face_in_view():
     assert np.linalg.svd(X, compute_uv=False)[-1] > 0.05
 
 
+@settings(max_examples=12, deadline=None)
+@given(turn_x=st.floats(-50, 50), turn_y=st.floats(-50, 50), spin=st.floats(-30, 30), depth=st.floats(0.5, 0.7))
+def test_a_box_target_is_found_on_every_face_seen_within_55_degrees_of_head_on(turn_x, turn_y, spin, depth):
+    box = box_target(box_size_m=(0.14, 0.14, 0.14), faces=("front", "right", "top"), tag_size_m=0.045)
+    T = facing([0.0, 0.0, depth], [turn_x, turn_y, spin])
+    cos_view = []  # of each face: 1 seen head-on, 0 edge-on, negative from behind
+    for face in box.faces:
+        T_cam_face = T @ face.T_target_face
+        centre = T_cam_face[:3, :3] @ np.r_[np.array(face.size_m) / 2, 0.0] + T_cam_face[:3, 3]
+        cos_view.append(float(T_cam_face[:3, 2] @ centre) / np.linalg.norm(centre))
+    assume(max(cos_view) > np.cos(np.radians(55)))
+    obs, truth = observe(box, T)
+    assume(inside(truth[np.isfinite(truth).all(axis=1)], margin=4.0))
+    out = AprilTagFeatureExtractor(tag_ids=tuple(box.tag_ids)).extract(obs)
+    for face, cos in zip(box.faces, cos_view):
+        rows = np.isin(out.ids // 4, face.tag_ids)
+        if cos > np.cos(np.radians(55)):
+            assert not out.missing[rows].any(), f"face seen {np.degrees(np.arccos(cos)):.0f} deg off head-on: tags missing"
+        elif cos <= 0:
+            assert out.missing[rows].all()  # seen from behind: not there
+    # whatever is reported, faces seen steeply too, is where the projection is
+    seen = ~out.missing
+    assert np.abs(out.xy[seen] - truth[seen]).max() < 0.5
+
+
 def test_box_faces_out_of_view_are_missing():
     box = box_target(faces=("front", "back"), rows=1, cols=1)
     obs, truth = observe(box, facing([0, 0, 0.6], [0, 10, 0]))

@@ -10,8 +10,11 @@ coordinates plus 0.5).
 Corners are refined to sub-pixel by fitting a straight line to each side of
 the black border (its edge found along the side's normal where the grey
 level crosses the mean of the dark and light levels) and intersecting
-neighbouring lines; a tag whose sides cannot be fitted keeps the
-detector's own sub-pixel corners.
+neighbouring lines. A tag whose sides cannot be fitted, or whose corners
+they would not fix well (its border under 1.5 px wide, a corner sharper
+than 25 degrees: a tag seen steeply from the side or from far away; a side
+hidden), is reported missing: the detector's own corners of such a tag can
+be pixels off.
 """
 
 from __future__ import annotations
@@ -44,6 +47,10 @@ _REFINEMENT = {
 _SAMPLES = 12  # edge points per side
 _OFFSETS = np.linspace(-1.0, 1.0, 13)  # along the normal, in units of the profile's half-width
 _ALONG = np.linspace(0.12, 0.88, _SAMPLES)  # a cell away from the corners, where the other side's edge is
+_MIN_CELL_PX = 1.5  # a narrower border is not fitted: its tag is reported missing
+# nor a tag with a corner sharper than this (seen steeply from the side): there two sides' lines meet at a
+# glancing angle, and an error e across a line moves the corner by e / sin(angle), over 2.4 e
+_MIN_CORNER_DEG = 25.0
 
 
 class UndistortConfig(ComponentConfig):
@@ -198,7 +205,8 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         each tag.
     cells : int
         Cells along a tag's side, border included (8 for AprilTag 36h11): the profile across an edge stays
-        within half a cell, so it sees the border and the white beside it and no data bit.
+        within half a cell, so it sees the border and the white beside it and no data bit. A tag whose border
+        is under 1.5 px wide, or with a corner sharper than 25 degrees, is not fitted.
     iterations : int
         Passes; each samples the edges along the previous pass's sides (the second centres the profiles on
         the edges, which the first finds from corners up to a pixel or two off).
@@ -228,7 +236,12 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         n = np.stack([-d[:, 1], d[:, 0]], axis=-1) / np.maximum(length, 1e-9)[:, None]
         inward = ((np.repeat(q.mean(1), 4, axis=0) - (a + b) / 2) * n).sum(-1)
         n[inward < 0] *= -1.0
-        half = np.clip(0.45 * length / cells, 1.0, 5.0)  # (M,) px
+        # the border's width across side j: a cell of the tag's height over it, the part of the neighbouring
+        # sides j - 1 and j + 1 across it (a sheared tag's border is thinner across than along them)
+        sides = d.reshape(K, 4, 2)
+        height = [np.abs(sides[..., 0] * np.roll(sides, r, axis=1)[..., 1] - sides[..., 1] * np.roll(sides, r, axis=1)[..., 0]) for r in (1, -1)]
+        across = (np.minimum(*height) / np.maximum(length.reshape(K, 4), 1e-9)).reshape(-1) / cells  # (M,) px
+        half = np.clip(0.45 * across, 1.0, 5.0)  # (M,) px
         base = a + _ALONG[:, None, None] * d  # (S, M, 2)
         step = half[:, None] * n  # (M, 2)
         profile = _bilinear(image, base + _OFFSETS[:, None, None, None] * step)  # (P, S, M)
@@ -253,7 +266,13 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         spread = np.where(np.isfinite(median), median, 0.0)
         weights = good & (residual <= np.maximum(4.5 * spread, 0.3))
         normal, c = _fit_lines(edge, weights.astype(float))
-        enough = (weights.sum(0) >= 4).reshape(K, 4).all(-1)
+        # and a border under 1.5 px wide is too thin to find its edges in (a tag seen nearly edge-on, or far away)
+        enough = ((weights.sum(0) >= 4) & (across >= _MIN_CELL_PX)).reshape(K, 4).all(-1)
+        # the sine of the angle at corner j is |u_{j-1} x u_j| for the sides' unit directions
+        u = (d / np.maximum(length, 1e-9)[:, None]).reshape(K, 4, 2)
+        u_prev = np.roll(u, 1, axis=1)
+        sine = np.abs(u_prev[..., 0] * u[..., 1] - u_prev[..., 1] * u[..., 0])
+        enough &= (sine >= np.sin(np.radians(_MIN_CORNER_DEG))).all(-1)
         # corner j is where side j - 1 meets side j
         normal, c = normal.reshape(K, 4, 2), c.reshape(K, 4)
         n1, c1 = np.roll(normal, 1, axis=1), np.roll(c, 1, axis=1)
@@ -261,8 +280,7 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         safe = np.where(np.abs(det) > 1e-6, det, 1.0)
         corner = np.stack([(c1 * normal[..., 1] - n1[..., 1] * c) / safe, (n1[..., 0] * c - c1 * normal[..., 0]) / safe], -1)
         moved = np.linalg.norm(corner - start, axis=-1).max(-1)
-        shortest = length.reshape(K, 4).min(-1)
-        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * shortest / cells + 1.0)
+        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * length.reshape(K, 4).min(-1) / cells + 1.0)
         fitted &= ok
         q = np.where(ok[:, None, None], corner, q)
     return np.where(fitted[:, None, None], q, start), fitted
@@ -333,15 +351,19 @@ class AprilTagFeatureExtractor(FeatureExtractor):
     def detect(self, gray: np.ndarray) -> dict[int, np.ndarray]:
         """Tags found in ``gray (H, W)`` uint8: ``tag_id -> (4, 2)`` corners, uvservo's pixel convention.
 
-        Tags found more than once are left out.
+        Tags found more than once are left out, and with ``corner_refinement = "lines"`` those whose sides do
+        not fit.
         """
         c = self.config
         corners, ids, _ = self._detector().detectMarkers(gray)
         if ids is None or len(ids) == 0:
             return {}
         quads = np.concatenate([np.asarray(q, dtype=float).reshape(1, 4, 2) for q in corners])
+        keep = np.ones(len(quads), dtype=bool)
         if c.corner_refinement == "lines":
-            quads, _ = refine_corners_by_lines(gray, quads, self._cells)
+            # a tag whose sides do not fit (seen nearly edge-on, a few pixels across, a side hidden) is left out:
+            # the detector's corners of such a tag can be pixels off
+            quads, keep = refine_corners_by_lines(gray, quads, self._cells)
         elif c.corner_refinement == "corner-subpix":
             w = c.refinement_window_px
             flat = quads.reshape(-1, 1, 2).astype(np.float32)
@@ -353,7 +375,7 @@ class AprilTagFeatureExtractor(FeatureExtractor):
         unique, counts = np.unique(ids, return_counts=True)
         once = set(unique[counts == 1].tolist())
         # OpenCV's pixel centres are at integers, ours at +0.5
-        return {int(t): q + 0.5 for t, q in zip(ids, quads) if int(t) in once}
+        return {int(t): q + 0.5 for t, q, k in zip(ids, quads, keep) if k and int(t) in once}
 
     def extract(self, observation: Observation) -> ImagePoints:
         found = self.detect(self._gray(observation))
