@@ -256,6 +256,19 @@ def test_a_box_target_is_found_on_every_face_seen_within_55_degrees_of_head_on(t
     assert np.abs(out.xy[seen] - truth[seen]).max() < 0.5
 
 
+@pytest.mark.parametrize("turn", [(16, 13, 0), (0, 15, 7), (17, 12, 1), (16, 7, 0)])
+def test_tags_seen_nearly_edge_on_are_missing_rather_than_pixels_off(turn):
+    box = box_target(box_size_m=(0.14, 0.14, 0.14), faces=("front", "right", "top"), tag_size_m=0.045)
+    obs, truth = observe(box, facing([0.0, 0.0, 0.5], turn))
+    out = AprilTagFeatureExtractor(tag_ids=tuple(box.tag_ids)).extract(obs)
+    seen = ~out.missing
+    assert not out.missing[:16].any()  # the front, seen nearly head-on
+    assert np.abs(out.xy[seen] - truth[seen]).max() < 0.5
+    # the detector's own corners of the steeply seen tags are up to pixels off
+    rough = AprilTagFeatureExtractor(tag_ids=tuple(box.tag_ids), corner_refinement="subpix").extract(obs)
+    assert np.nanmax(np.abs(rough.xy - truth)) > 0.5
+
+
 def test_box_faces_out_of_view_are_missing():
     box = box_target(faces=("front", "back"), rows=1, cols=1)
     obs, truth = observe(box, facing([0, 0, 0.6], [0, 10, 0]))
