@@ -30,6 +30,9 @@ STATUSES = (
     "unreachable",
     "interrupted",
     "component_error",
+    "stale_frames",
+    "declined",
+    "safety_limit",
 )
 
 #: per-step lists, one entry per observed step
@@ -50,7 +53,9 @@ class ServoRecord:
     and merges it afterwards (:class:`uvservo.sim.RunRecord`).
 
     Per-step lists (one entry per observed step ``k``, all of equal length):
-    ``t_s``, the loop time ``k dt``; ``q (n,)``; ``s (M,)``; ``s_goal (M,)``,
+    ``t_s``, the loop time, s: ``k dt`` looking then moving; in continuous
+    mode the observation's timestamp from the first (``k dt`` when the camera
+    gives none), :attr:`timing` saying which; ``q (n,)``; ``s (M,)``; ``s_goal (M,)``,
     the goal of that step (``s_desired``, or an intermediate goal of the
     path); ``error = s - s_desired (M,)``; ``points (N, 2)`` pixels (NaN where
     missing); ``inliers (N,)`` bool, the points the feature used (visible, and
@@ -73,6 +78,7 @@ class ServoRecord:
     exploratory_travel_rad: float = 0.0  # joint travel spent in exploratory motions, sum of |dq|
     noise_px: float = float("nan")  # image noise measured at teaching, px
     settings: dict[str, Any] | None = None  # the loop's settings, resolved from run and the measured noise
+    timing: str = "look-then-move"  # how the loop's periods were set (run.mode, and in continuous mode their source)
     t_s: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     s: list[np.ndarray] = field(default_factory=list)
@@ -156,6 +162,7 @@ class ServoRecord:
             "exploratory_travel_rad": self.exploratory_travel_rad,
             "image_noise_px": self.noise_px,
             "settings": self.settings,
+            "timing": self.timing,
         }
         measured = [v for v in self.nu if np.isfinite(v)]
         if measured:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 
 from uvservo.component import MODEL_CONFIG, ComponentConfig, check_value
 from uvservo.kinds import KINDS
@@ -131,7 +131,9 @@ class RunConfig(_Model):
     dt_s: Annotated[float, _within(*DT_S_RANGE, "seconds", "every command is a velocity over the period")] = Field(
         1.0,
         description=f"control period, seconds, in [{DT_S_RANGE[0]:g}, {DT_S_RANGE[1]:g}]: every command is a velocity "
-        "over it, so a period near zero would scale commands without bound",
+        "(rad/s) held over it, so a period near zero would scale commands without bound; gains are per second "
+        "(a proportional gain lambda in 1/s moves lambda dt of the error per step); in continuous mode the "
+        "camera's nominal frame period",
     )
     tolerance_px: float | None = Field(
         None,
@@ -229,6 +231,74 @@ class RunConfig(_Model):
         False, description="measure the reference Jacobian (eq. 7-8) each step and record nu (eq. 9)"
     )
     progress: bool = Field(True, description="show progress on a terminal")
+    # ---------------------------------------------------------------- time
+    mode: Literal["look-then-move", "continuous"] = Field(
+        "look-then-move",
+        description="'look-then-move': every command is a velocity held for run.dt_s seconds before the next "
+        "look (the paper's loop); 'continuous': a velocity command per camera frame, held for the measured "
+        "period between the timestamps of the last two observations (within [1/4, 4] times run.dt_s, which is "
+        "then the camera's nominal period; run.dt_s itself where the camera gives no timestamps, as the "
+        "record's timing says). Gains are per second either way: a proportional gain lambda, 1/s, closes "
+        "lambda times the error per second, so with dt_s = 1/30 it takes 30 times the steps",
+    )
+    # ---------------------------------------------------------------- safety
+    max_joint_step_rad: Annotated[float | None, _within(1e-9, 10.0, "rad", "a joint change per command")] = Field(
+        None,
+        description="largest change of any joint per command, rad (the velocity times its period): a command "
+        "that would exceed it is scaled down, every joint by the same factor so that its direction is kept, as "
+        "an arm controller does; moves of the servo's own (teaching, exploration) are split into steps within "
+        "it; 'none': no bound beyond the control law's",
+    )
+    joint_box_rad: tuple[tuple[float, float], ...] | None = Field(
+        None,
+        description="(n, 2) lower and upper position of every joint, rad, that the arm may not leave: a command "
+        "that would take a joint outside ends the run with the status joint_limit, naming the joint, before the "
+        "robot moves; 'none': the robot's joint limits alone",
+    )
+    max_exploration_amplitude_rad: Annotated[
+        float | None, _within(*JOINT_STEP_RAD_RANGE, "rad", "a displacement of the servo's own motions")
+    ] = Field(
+        None,
+        description="largest displacement of any joint, rad, in a motion the servo makes on its own (exploratory "
+        "motions, dithered views, the auxiliary teaching views): a config asking for more is refused, and a "
+        "motion beyond it (an exploration step the measured noise sets) ends the run with the status "
+        "safety_limit before the robot moves; 'none': no bound",
+    )
+    watchdog_s: float | None = Field(
+        None,
+        gt=0,
+        le=DT_S_RANGE[1],
+        description="the camera must deliver a fresh frame (a new Observation.timestamp_s) within this many "
+        "seconds, of the wall clock or of the commands sent since the last fresh frame, whichever is longer; "
+        "else the robot stops and the run ends with the status stale_frames. Frames without a timestamp count "
+        "as fresh. 'none': no watchdog",
+    )
+
+    @field_validator("joint_box_rad")
+    @classmethod
+    def _check_box(cls, value):
+        if value is None:
+            return value
+        for k, row in enumerate(value, start=1):
+            if len(row) != 2 or not row[0] < row[1]:
+                raise ValueError(f"joint {k}: expected (lower, upper) with lower < upper, rad; got {tuple(row)}")
+        return value
+
+    @model_validator(mode="after")
+    def _check_amplitudes(self):
+        cap = self.max_exploration_amplitude_rad
+        if cap is None:
+            return self
+        asked = {"exploration_step_rad": self.exploration_step_rad, "teach_baseline_rad": self.teach_baseline_rad}
+        if self.noise_dither_pairs:
+            # a dithered view moves every joint by about noise_dither_rad: three spreads of it at most
+            asked["noise_dither_rad (times 3, the largest displacement of a dithered view)"] = 3 * self.noise_dither_rad
+        over = {k: v for k, v in asked.items() if v is not None and v > cap}
+        if over:
+            listed = ", ".join(f"{k} = {v:g} rad" for k, v in over.items())
+            raise ValueError(f"max_exploration_amplitude_rad = {cap:g} rad is smaller than {listed}: lower those or "
+                             "raise the bound")
+        return self
 
 
 class ComponentSpec(BaseModel):

@@ -11,6 +11,7 @@ from uvservo.errors import LostFeaturesError
 from uvservo.estimation.exploratory import exploratory_jacobian
 from uvservo.interfaces import Robot
 
+from .limits import MotionLimits, Watchdog
 from .noise import robust_mean
 
 __all__ = ["Explorer"]
@@ -26,8 +27,11 @@ class Explorer:
     the robot is never teleported, so the same code runs on hardware.
     """
 
-    def __init__(self, robot: Robot, run: RunConfig):
+    def __init__(self, robot: Robot, run: RunConfig, limits: MotionLimits | None = None, watchdog: Watchdog | None = None):
         self.robot, self.run = robot, run
+        #: the step bound and the joint box (None: neither is set), and the camera's watchdog
+        self.limits = limits if limits is not None and (limits.active or limits.amplitude_rad is not None) else None
+        self.watchdog = watchdog
         self.travel_rad = 0.0
         #: displacement of each exploratory motion and frames averaged at each pose (set from the resolved settings)
         self.step_rad = run.exploration_step_rad or 1e-3
@@ -39,8 +43,24 @@ class Explorer:
         if not dq.any():
             return
         dt = self.run.dt_s
-        self.robot.apply_velocity(dq / dt, dt)
+        limits = self.limits
+        if limits is None or not limits.active:
+            self.robot.apply_velocity(dq / dt, dt)
+        else:  # within the step bound: in equal steps; the box checked before the first
+            if limits.box is not None:
+                limits.check_box(np.asarray(q_target, dtype=float), "a move of the servo's own")
+            steps = limits.steps(dq)
+            for _ in range(steps):
+                self.robot.apply_velocity(dq / (steps * dt), dt)
+            dt = steps * dt
+        if self.watchdog is not None:
+            self.watchdog.advance(dt)
         self.travel_rad += float(np.abs(dq).sum())
+
+    def check_amplitude(self, amplitude_rad: float, what: str) -> None:
+        """Refuse a motion of the servo's own beyond ``run.max_exploration_amplitude_rad`` (SafetyLimitError)."""
+        if self.limits is not None:
+            self.limits.check_amplitude(amplitude_rad, what)
 
     def _deltas(self, q0: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
         """Signed displacements (downward near an upper limit) and, per joint, whether central differences fit."""
@@ -69,6 +89,7 @@ class Explorer:
                 return measure()
             return robust_mean([measure() for _ in range(frames)])
 
+        self.check_amplitude(self.step_rad, "an exploratory motion")
         travel = self.travel_rad
         q0 = robot.q
         s0 = averaged()
@@ -130,6 +151,11 @@ class Explorer:
         directions = np.random.default_rng(seed).normal(size=(pairs, q0.size)) * free
         norms = np.linalg.norm(directions, axis=1, keepdims=True)
         directions *= step_rad * np.sqrt(max(int(free.sum()), 1)) / np.where(norms > 0, norms, 1.0)
+        if self.limits is not None and self.limits.amplitude_rad is not None:
+            # a dithered view within the bound: a direction reaching past it is shortened to it
+            largest = np.max(np.abs(directions), axis=1, keepdims=True)
+            cap = self.limits.amplitude_rad
+            directions *= np.where(largest > cap, cap / np.where(largest > 0, largest, 1.0), 1.0)
         d, plus, minus = [], [], []
         for step in directions:
             self.move_to(q0 + step)
@@ -148,6 +174,7 @@ class Explorer:
         """
         if baseline_rad <= 0:
             return []
+        self.check_amplitude(baseline_rad, "an auxiliary teaching view")
         q0 = self.robot.q
         deltas, _ = self._deltas(q0, baseline_rad)
         views = []

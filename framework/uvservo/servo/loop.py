@@ -26,6 +26,7 @@ from .blend import goal_jacobian_blend
 from .contracts import command_fault, feature_fault, is_finite_vector
 from .ending import ending_for
 from .exploration import Explorer
+from .limits import Confirmation, MotionLimits, Watchdog
 from .noise import Settings, dither_noise, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
 from .safety import check_roles, deferred_signals, describe_component, guarded
@@ -112,6 +113,12 @@ class Servo:
         the scenario and the run settings).
     names : dict, optional
         Registry names of the components by role, for messages.
+    confirm : callable, optional
+        ``confirm(description) -> bool``, asked before every motion the servo
+        starts on its own (the dithered views and the teaching moves, every
+        exploration episode, the run itself), ``description`` one line saying
+        what will move; anything but True stops the robot and ends the run
+        with the status ``declined``. None: nothing is asked.
 
     Use it as on hardware: stand the robot at the start and call
     :meth:`teach_start`; bring it to the goal and call :meth:`teach_goal`;
@@ -129,6 +136,7 @@ class Servo:
         run: RunConfig | None = None,
         config: dict[str, Any] | None = None,
         names: dict[str, str] | None = None,
+        confirm: Callable[[str], bool] | None = None,
     ):
         check_roles("Servo", robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
         self.robot, self.camera, self.extractor = robot, camera, extractor
@@ -136,8 +144,12 @@ class Servo:
         self.run_config = run or RunConfig()
         self.config = config
         self.names = dict(names or {})
-        self.sensing = Sensing(camera, extractor)
-        self.explorer = Explorer(robot, self.run_config)
+        rc = self.run_config
+        self.limits = MotionLimits(rc, robot.n_joints)
+        self.watchdog = Watchdog(rc.watchdog_s) if rc.watchdog_s is not None else None
+        self.confirm = Confirmation(confirm)
+        self.sensing = Sensing(camera, extractor, self.watchdog)
+        self.explorer = Explorer(robot, rc, self.limits, self.watchdog)
 
     @property
     def components(self) -> dict[str, Any]:
@@ -161,6 +173,8 @@ class Servo:
         self.sensing.reset()
         self.control.reset()
         self.explorer.travel_rad = 0.0
+        if self.watchdog is not None:
+            self.watchdog.reset()
         frames = self.sensing.frames(max(rc.noise_frames, 1))
         frame_noise = pixel_noise(frames) if rc.noise_frames >= 2 else 0.0
         dithered = self._dither_noise(robust_mean(frames))
@@ -176,6 +190,8 @@ class Servo:
         rc = self.run_config
         if rc.noise_dither_pairs == 0:
             return 0.0
+        self.confirm(f"dithered views: {rc.noise_dither_pairs} pairs of opposite joint displacements of about "
+                     f"{rc.noise_dither_rad:g} rad (rms) about where the robot stands, and back")
         d, plus, minus = self.explorer.dither(self.sensing.points, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed)
         return dither_noise(d, plus, minus, still)
 
@@ -187,7 +203,11 @@ class Servo:
         desired_frames = self.sensing.frames(settings.teach_frames)
         points_desired = robust_mean(desired_frames)
         _check_visible(points_desired, self.sensing.ids, "desired")
-        auxiliary = self.explorer.views(still, self.run_config.teach_baseline_rad)
+        baseline = self.run_config.teach_baseline_rad
+        if baseline > 0:
+            self.confirm(f"auxiliary teaching views: each of {self.robot.n_joints} joints by {baseline:g} rad in turn "
+                         "about the goal, and back")
+        auxiliary = self.explorer.views(still, baseline)
         feature = self.feature
         s_desired = np.asarray(feature.start(start.points, points_desired, auxiliary), dtype=float)
         if s_desired.ndim != 1 or not np.isfinite(s_desired).all():
@@ -225,6 +245,7 @@ class Servo:
             J_desired = np.asarray(self.estimator.jacobian(q_desired), dtype=float)
         else:
             samples: list[tuple[np.ndarray, np.ndarray]] = []
+            self.confirm(self._exploration_text("J_desired at the goal"))
             J_desired = self.explorer.jacobian(
                 lambda: to_loop(self._checked(feature.compute(start.points, self.sensing.points(), points_desired), s_desired.shape)),
                 on_sample=lambda q, s: samples.append((q, s)),
@@ -234,6 +255,11 @@ class Servo:
             start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
         )
+
+    def _exploration_text(self, what: str) -> str:
+        step = self.explorer.step_rad
+        return (f"exploratory motions for {what}: each of {self.robot.n_joints} joints by "
+                f"{'+-' if self.run_config.exploration == 'central' else ''}{step:g} rad in turn, and back")
 
     def _checked(self, s, shape: tuple[int, ...]) -> np.ndarray:
         """``s`` when it is a finite feature vector of ``shape``; else the feature's fault."""
@@ -274,9 +300,14 @@ class Servo:
         rc = self.run_config
         progress = Progress.on_terminal(rc.max_iterations, rc.progress, teaching.settings.settle_steps)
         ok = False
+
+        def loop() -> None:
+            self.confirm(f"servo from where the robot stands to the taught goal: at most {rc.max_iterations} "
+                         f"commands of {rc.mode} control")
+            self._loop(teaching, record, on_step, progress)
+
         try:
-            ok = guarded(record, self.robot, lambda: self._loop(teaching, record, on_step, progress),
-                         components=self.components)[0]
+            ok = guarded(record, self.robot, loop, components=self.components)[0]
         finally:
             # the normal end's stop and the record's last entries; a signal waits until they are done
             with deferred_signals() as deferred:
@@ -318,6 +349,13 @@ class Servo:
         goal = goal_schedule(feature, p_i, p_d, s_d, rc)
         # read once: neither changes during a run, and attribute reads add up at every step
         dt, control, explorer = rc.dt_s, self.control, self.explorer
+        motion = self.limits if self.limits.active else None
+        watchdog = self.watchdog
+        period = _Period(rc, record) if rc.mode == "continuous" else None
+        if period is None:
+            record.timing = f"look-then-move: every command held for run.dt_s = {rc.dt_s:g} s"
+        if watchdog is not None:
+            watchdog.reset()
         whitened = teaching.whitening is not None
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
@@ -326,7 +364,11 @@ class Servo:
             t0 = time.perf_counter()
             q = robot.q
             points = sensing.points()
-            record.t_s.append(k * dt)
+            if period is None:
+                record.t_s.append(k * dt)
+            else:
+                dt = period.observe(k, sensing.last_observation.timestamp_s)
+                record.t_s.append(period.t_s)
             record.q.append(q)
             record.points.append(points)
             if on_step is not None:
@@ -359,7 +401,11 @@ class Servo:
                     record.status, record.reason = ended
                     return
                 qdot, settled = final
+                if motion is not None:
+                    qdot = motion.command(q, qdot, dt)
                 robot.apply_velocity(qdot, dt)
+                if watchdog is not None:
+                    watchdog.advance(dt)
                 record.qdot.append(qdot)
                 record.iterations += 1
                 record.step_time_s.append(time.perf_counter() - t0)
@@ -369,6 +415,7 @@ class Servo:
             decision = explore.decide(k, enorm, estimator, q, len(record.explorations))
             if decision is not None:
                 if decision == EXPLORE:
+                    self.confirm(self._exploration_text(f"an exploration episode at step {k}"))
                     J_r = explorer.jacobian(measure, on_sample=estimator.update)
                     estimator.initialize(q, s_loop, J_r)
                     record.explorations.append(k)
@@ -391,10 +438,57 @@ class Servo:
             qdot = control.constrain(q, qdot, limits, dt)
             if not is_finite_vector(qdot, n):
                 raise command_fault(qdot, n, self.describe("control"), "constrain")
+            if motion is not None:
+                qdot = motion.command(q, qdot, dt)
             robot.apply_velocity(qdot, dt)
+            if watchdog is not None:
+                watchdog.advance(dt)
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
+
+
+#: the measured period of continuous control is kept within these multiples of run.dt_s
+PERIOD_BOUNDS = (0.25, 4.0)
+
+
+class _Period:
+    """Continuous control: each command is held for the period between the last two observations' timestamps.
+
+    Within :data:`PERIOD_BOUNDS` times ``run.dt_s`` (a frame that comes late
+    or twice does not make a command many times larger or none); ``run.dt_s``
+    at the first step and whenever the camera gives no timestamp.
+    """
+
+    def __init__(self, rc: RunConfig, record: ServoRecord):
+        self.record = record
+        record.timing = (f"continuous: every command held for the measured period between observation timestamps, "
+                         f"within [{PERIOD_BOUNDS[0]:g}, {PERIOD_BOUNDS[1]:g}] x run.dt_s = {rc.dt_s:g} s")
+        self.nominal = rc.dt_s
+        self.low, self.high = PERIOD_BOUNDS[0] * rc.dt_s, PERIOD_BOUNDS[1] * rc.dt_s
+        self.first: float | None = None
+        self.last: float | None = None
+        self.t_s = 0.0
+        self.measured = self.missing = 0
+
+    def observe(self, k: int, timestamp_s: float | None) -> float:
+        """The period, s, to hold the command of step ``k`` for; :attr:`t_s` the step's loop time."""
+        if timestamp_s is None or not math.isfinite(timestamp_s):
+            if not self.missing:
+                self.record.timing = (f"continuous: the camera gave no timestamp from step {k} on; those commands "
+                                      f"held for run.dt_s = {self.nominal:g} s")
+            self.missing += 1
+            self.t_s = k * self.nominal if self.first is None else self.t_s + self.nominal
+            return self.nominal
+        if self.first is None:
+            self.first = timestamp_s
+        dt = self.nominal
+        if self.last is not None:
+            dt = min(max(timestamp_s - self.last, self.low), self.high)
+            self.measured += 1
+        self.last = timestamp_s
+        self.t_s = timestamp_s - self.first
+        return dt
 
 
 def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ import numpy as np
 
 from uvservo.interfaces import Camera, FeatureExtractor, ImagePoints, Observation
 
+from .limits import Watchdog
 from .noise import robust_mean
 
 __all__ = ["Sensing"]
@@ -19,8 +20,10 @@ class Sensing:
     a point is missing.
     """
 
-    def __init__(self, camera: Camera, extractor: FeatureExtractor):
+    def __init__(self, camera: Camera, extractor: FeatureExtractor, watchdog: Watchdog | None = None):
         self.camera, self.extractor = camera, extractor
+        #: judges every capture's timestamp (``run.watchdog_s``); None: no watchdog
+        self.watchdog = watchdog
         self.ids: np.ndarray | None = None
         # the ids the point order was last compared against, and their bytes
         self._ids_of: np.ndarray | None = None
@@ -37,6 +40,8 @@ class Sensing:
     def points(self) -> np.ndarray:
         """Points of one capture, aligned to :attr:`ids`."""
         self.last_observation = observation = self.camera.capture()
+        if self.watchdog is not None:
+            self.watchdog.observe(observation.timestamp_s)
         self.last_extracted = found = self.extractor.extract(observation)
         order = self.ids
         if order is None:
