@@ -47,6 +47,7 @@ _REFINEMENT = {
 _SAMPLES = 12  # edge points per side
 _OFFSETS = np.linspace(-1.0, 1.0, 13)  # along the normal, in units of the profile's half-width
 _ALONG = np.linspace(0.12, 0.88, _SAMPLES)  # a cell away from the corners, where the other side's edge is
+_NEXT, _PREV = [1, 2, 3, 0], [3, 0, 1, 2]  # a tag's next and previous corner (or side)
 _MIN_CELL_PX = 1.5  # a narrower border is not fitted: its tag is reported missing
 # nor a tag with a corner sharper than this (seen steeply from the side): there two sides' lines meet at a
 # glancing angle, and an error e across a line moves the corner by e / sin(angle), over 2.4 e
@@ -220,70 +221,72 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
     """
     start = np.asarray(quads, dtype=float)
     K = len(start)
-    q = start.copy()
-    fitted = np.ones(K, dtype=bool)
     if K == 0:
-        return q, fitted
+        return start.copy(), np.ones(0, dtype=bool)
+    # the tags' shapes, from the given corners: side j runs from corner j to corner j + 1
+    d = start[:, _NEXT] - start  # (K, 4, 2)
+    d_prev = d[:, _PREV]
+    turn = d_prev[..., 0] * d[..., 1] - d_prev[..., 1] * d[..., 0]  # d_{j-1} x d_j, signed, at corner j
+    length = np.hypot(d[..., 0], d[..., 1])
+    # the border's width across side j: a cell of the tag's height over it, the part across it of the
+    # neighbouring sides j - 1 and j + 1 (a sheared tag's border is thinner across than along them)
+    across = np.minimum(np.abs(turn), np.abs(turn[:, _NEXT])) / np.maximum(length, 1e-9) / cells
+    sine = np.abs(turn) / np.maximum(length * length[:, _PREV], 1e-9)  # of the angle at corner j
+    fitted = (across >= _MIN_CELL_PX).all(-1) & (sine >= np.sin(np.radians(_MIN_CORNER_DEG))).all(-1)
+    if not fitted.any():
+        return start.copy(), fitted
+    todo = np.flatnonzero(fitted)
+    q = start[todo]
+    T = len(todo)
+    # (-dy, dx) turns toward the inside of a quad whose corners turn positively (y down: counter-clockwise seen)
+    inward = np.repeat(np.where(turn[todo].sum(-1) >= 0, 1.0, -1.0), 4)[:, None]
+    half = np.clip(0.45 * across[todo], 1.0, 5.0).reshape(-1)  # (M,) px, M = 4 T sides, rows t * 4 + j
     image = np.ascontiguousarray(gray)  # sampled where the profiles fall, in its own type (no float copy of it)
     P = len(_OFFSETS)
     middle = np.abs(np.arange(P - 1) - (P - 2) / 2)[:, None, None]
-    # the sample axes lead and the M = 4 K sides come last: numpy reduces fast over a leading axis
-    for _ in range(iterations):
-        a = q.reshape(-1, 2)  # side j of tag t runs from corner j to corner j + 1; sides are rows t * 4 + j
-        b = np.roll(q, -1, axis=1).reshape(-1, 2)
-        d = b - a
-        length = np.hypot(d[:, 0], d[:, 1])
-        n = np.stack([-d[:, 1], d[:, 0]], axis=-1) / np.maximum(length, 1e-9)[:, None]
-        inward = ((np.repeat(q.mean(1), 4, axis=0) - (a + b) / 2) * n).sum(-1)
-        n[inward < 0] *= -1.0
-        # the border's width across side j: a cell of the tag's height over it, the part of the neighbouring
-        # sides j - 1 and j + 1 across it (a sheared tag's border is thinner across than along them)
-        sides = d.reshape(K, 4, 2)
-        height = [np.abs(sides[..., 0] * np.roll(sides, r, axis=1)[..., 1] - sides[..., 1] * np.roll(sides, r, axis=1)[..., 0]) for r in (1, -1)]
-        across = (np.minimum(*height) / np.maximum(length.reshape(K, 4), 1e-9)).reshape(-1) / cells  # (M,) px
-        half = np.clip(0.45 * across, 1.0, 5.0)  # (M,) px
-        base = a + _ALONG[:, None, None] * d  # (S, M, 2)
+    # the sample axes lead and the sides come last: numpy reduces fast over a leading axis
+    for last in [False] * (iterations - 1) + [True]:
+        a = q.reshape(-1, 2)
+        ds = (q[:, _NEXT] - q).reshape(-1, 2)
+        n = np.stack([-ds[:, 1], ds[:, 0]], axis=-1) * (inward / np.maximum(np.hypot(ds[:, 0], ds[:, 1]), 1e-9)[:, None])
+        base = a + _ALONG[:, None, None] * ds  # (S, M, 2)
         step = half[:, None] * n  # (M, 2)
         profile = _bilinear(image, base + _OFFSETS[:, None, None, None] * step)  # (P, S, M)
         lo, hi = profile.min(0), profile.max(0)
         level = (lo + hi) / 2
         above = profile > level
         # from the white outside (negative offsets) into the black border: the crossing nearest the middle
-        crossing = above[:-1] & ~above[1:]
-        distance = np.where(crossing, middle, np.inf)
-        k = distance.argmin(0)[None]
-        p0 = np.take_along_axis(profile, k, 0)[0]
-        p1 = np.take_along_axis(profile, k + 1, 0)[0]
+        distance = np.where(above[:-1] & ~above[1:], middle, np.inf)
+        k = distance.argmin(0)
+        flat, cell = profile.reshape(P, -1), np.arange(k.size)
+        p0 = flat[k.ravel(), cell].reshape(k.shape)
+        p1 = flat[k.ravel() + 1, cell].reshape(k.shape)
         frac = (p0 - level) / np.where(p0 > p1, p0 - p1, 1.0)
-        offset = (_OFFSETS[k[0]] + frac * (_OFFSETS[1] - _OFFSETS[0])) * half  # (S, M) px
-        good = np.isfinite(distance.min(0)) & (hi - lo > 16.0)
+        offset = (_OFFSETS[k] + frac * (_OFFSETS[1] - _OFFSETS[0])) * half  # (S, M) px
+        weights = np.isfinite(distance.min(0)) & (hi - lo > 16.0)
         edge = base + offset[..., None] * n
-        normal, c = _fit_lines(edge, good.astype(float))
-        # one pass of outlier rejection: edge points off the line by over 4.5 median residuals (at least 0.3 px)
-        residual = np.abs(edge[..., 0] * normal[:, 0] + edge[..., 1] * normal[:, 1] - c)
-        ranked = np.sort(np.where(good, residual, np.inf), axis=0)
-        median = np.take_along_axis(ranked, (good.sum(0) // 2)[None], 0)[0]
-        spread = np.where(np.isfinite(median), median, 0.0)
-        weights = good & (residual <= np.maximum(4.5 * spread, 0.3))
         normal, c = _fit_lines(edge, weights.astype(float))
-        # and a border under 1.5 px wide is too thin to find its edges in (a tag seen nearly edge-on, or far away)
-        enough = ((weights.sum(0) >= 4) & (across >= _MIN_CELL_PX)).reshape(K, 4).all(-1)
-        # the sine of the angle at corner j is |u_{j-1} x u_j| for the sides' unit directions
-        u = (d / np.maximum(length, 1e-9)[:, None]).reshape(K, 4, 2)
-        u_prev = np.roll(u, 1, axis=1)
-        sine = np.abs(u_prev[..., 0] * u[..., 1] - u_prev[..., 1] * u[..., 0])
-        enough &= (sine >= np.sin(np.radians(_MIN_CORNER_DEG))).all(-1)
+        if last:
+            # outliers out: edge points off the line by over 4.5 median residuals (at least 0.3 px)
+            residual = np.abs(edge[..., 0] * normal[:, 0] + edge[..., 1] * normal[:, 1] - c)
+            ranked = np.sort(np.where(weights, residual, np.inf), axis=0)
+            median = ranked[weights.sum(0) // 2, np.arange(ranked.shape[1])]
+            weights = weights & (residual <= np.maximum(4.5 * np.where(np.isfinite(median), median, 0.0), 0.3))
+            normal, c = _fit_lines(edge, weights.astype(float))
         # corner j is where side j - 1 meets side j
-        normal, c = normal.reshape(K, 4, 2), c.reshape(K, 4)
-        n1, c1 = np.roll(normal, 1, axis=1), np.roll(c, 1, axis=1)
+        normal, c = normal.reshape(T, 4, 2), c.reshape(T, 4)
+        n1, c1 = normal[:, _PREV], c[:, _PREV]
         det = n1[..., 0] * normal[..., 1] - n1[..., 1] * normal[..., 0]
         safe = np.where(np.abs(det) > 1e-6, det, 1.0)
         corner = np.stack([(c1 * normal[..., 1] - n1[..., 1] * c) / safe, (n1[..., 0] * c - c1 * normal[..., 0]) / safe], -1)
-        moved = np.linalg.norm(corner - start, axis=-1).max(-1)
-        ok = enough & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2)) & (moved < 0.5 * length.reshape(K, 4).min(-1) / cells + 1.0)
-        fitted &= ok
+        ok = (weights.sum(0) >= 4).reshape(T, 4).all(-1) & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2))
         q = np.where(ok[:, None, None], corner, q)
-    return np.where(fitted[:, None, None], q, start), fitted
+    moved = np.linalg.norm(q - start[todo], axis=-1).max(-1)
+    ok &= moved < 0.5 * length[todo].min(-1) / cells + 1.0
+    fitted[todo] = ok
+    out = start.copy()
+    out[todo[ok]] = q[ok]
+    return out, fitted
 
 
 class AprilTagFeatureExtractor(FeatureExtractor):
