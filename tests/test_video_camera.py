@@ -141,6 +141,17 @@ def test_flush_frames_drops_frames_before_each_capture(recording):
     flushing.close()
 
 
+def test_an_image_sequence_plays_as_a_file(tmp_path):
+    for k in range(3):
+        cv2.imwrite(str(tmp_path / f"frame_{k:03d}.png"), np.full((30, 40), 60 * k + 10, np.uint8))
+    camera = VideoCamera(source=str(tmp_path / "frame_%03d.png"), loop=True)
+    observations = [camera.capture() for _ in range(5)]
+    camera.close()
+    assert camera.image_size == (40, 30)
+    assert [int(o.image.mean()) for o in observations] == [10, 70, 130, 10, 70]
+    assert np.all(np.diff([o.timestamp_s for o in observations]) > 0)
+
+
 def test_colour_frames_are_rgb(recording):
     path, _ = recording
     grey = VideoCamera(source=str(path))

@@ -271,6 +271,8 @@ class VideoCamera(Camera):
         return self._file_time(cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0)
 
     def _file_time(self, position_s: float) -> float:
+        if self._last_s is not None and not position_s > self._last_s:
+            position_s = self._last_s + self._period_s  # a backend that reports no position: one frame on
         self._last_s = position_s
         return self._offset_s + position_s
 
