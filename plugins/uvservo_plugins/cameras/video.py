@@ -138,9 +138,9 @@ class VideoCamera(Camera):
 
     ``timestamp_s`` is the frame's position in the file for a video file
     (increasing on across loops), ``time.monotonic()`` when the frame was
-    grabbed for a device or a stream, and ``frame / 30`` for the test
-    pattern. Size and frame rate are requests: :attr:`image_size` is what the
-    device gives.
+    grabbed for a device or a stream, and ``frame / fps`` (30 fps unless
+    asked otherwise) for the test pattern. Size and frame rate are requests
+    of a device: :attr:`image_size` is what it gives; a file's are its own.
 
     Raises
     ------
