@@ -276,18 +276,25 @@ def check_monotonic(coeffs, max_radius: float, focal_length_px: float | None = N
     if p1 == 0.0 and p2 == 0.0:
         return
     reach = _reach(max_radius, k1, k2, k3, fold)
+    if not (np.isfinite(reach) and reach > 0.0):
+        raise ValueError(
+            f"distortion {[k1, k2, p1, p2, k3]} is not monotonic over the image: no radius in floating point "
+            f"reaches the image's farthest corner at {max_radius:.4g}{px(max_radius)}; expected coefficients of "
+            f"the size of a lens's (a typical webcam: [-0.25, 0.08, 0, 0, 0])"
+        )
     r = np.linspace(0.0, reach, 401)[1:]
     angle = np.linspace(0.0, 2 * np.pi, 256, endpoint=False)
     R, A = np.meshgrid(r, angle, indexing="ij")
     xy = np.stack([R * np.cos(A), R * np.sin(A)], axis=-1)
-    J = distortion_jacobian(xy, coeffs)
-    det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
-    bad = det <= 0.0
+    with np.errstate(all="ignore"):  # absurd coefficients overflow: not finite is not > 0
+        J = distortion_jacobian(xy, coeffs)
+        det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+    bad = ~(det > 0.0)
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise ValueError(
             f"distortion {[k1, k2, p1, p2, k3]} is not monotonic over the image: with its tangential terms the "
-            f"lens folds (Jacobian determinant {det[i, j]:.3g} <= 0) at undistorted radius r = {r[i]:.4g}{px(r[i])}, "
+            f"lens folds (Jacobian determinant {det[i, j]:.3g}, not > 0) at undistorted radius r = {r[i]:.4g}{px(r[i])}, "
             f"normalized, angle {np.degrees(angle[j]):.0f} deg, inside the disc of radius {reach:.4g} that reaches "
             f"the image's farthest corner; expected a determinant > 0 out to the corners (smaller p1, p2)"
         )
