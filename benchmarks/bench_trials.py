@@ -162,8 +162,6 @@ def phases(sweep_path: Path, n: int) -> tuple[dict[str, list[float]], list[float
 
 def run_sweep(sweep_path: Path, n: int | None, workers: int) -> dict:
     """The sweep run here: wall time (s), CPU time (s) of this process and of the workers, the rows."""
-    import uvservo.sweep as sw
-
     with tempfile.TemporaryDirectory() as out:
         own0, kids0, t0 = _cpu(resource.RUSAGE_SELF), _cpu(resource.RUSAGE_CHILDREN), time.perf_counter()
         from uvservo.study.plan import load_sweep

@@ -118,7 +118,7 @@ def test_reproduction_table_is_current(tmp_path):
     """docs/reproduction.md's kinematic table, re-run; the statuses are the paper's."""
     import io
 
-    from uvservo.reproduce import doc_markers, doc_table, reproduce
+    from uvservo.study.reproduce import doc_markers, doc_table, reproduce
 
     rows = reproduce(tmp_path, "kinematic", figures=False, stream=io.StringIO())
     by_key = {r.key: r for r in rows}

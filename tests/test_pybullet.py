@@ -107,7 +107,7 @@ def test_the_reference_config_converges_on_b_and_d_measuring_the_rendering_error
 
 
 def test_paper_d_converges_in_pybullet_while_marker_4_hides_marker_5():
-    from uvservo.reproduce import ROBOTS
+    from uvservo.study.reproduce import ROBOTS
 
     config = uvservo.load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / "trifocal_d.toml",
                                  [*ROBOTS["pybullet"], "run.progress=false"])

@@ -9,7 +9,7 @@ import pytest
 
 import uvservo
 from uvservo.cli import main
-from uvservo.reproduce import EXPERIMENTS, NU_ESTIMATORS, ROBOTS, experiments, reproduce
+from uvservo.study.reproduce import EXPERIMENTS, NU_ESTIMATORS, ROBOTS, experiments, reproduce
 
 pytest.importorskip("matplotlib")
 

@@ -10,17 +10,10 @@ import pytest
 from uvservo.cli import main
 from uvservo.errors import ConfigError, RegistryError
 from uvservo.math.goals import sample_goals
+from uvservo.study.plan import Sweep, load_sweep, trial_seed
+from uvservo.study.report import ROW_FIELDS, judge, read_trials_csv
+from uvservo.study.spec import CriteriaSpec, parse_sweep
 from uvservo.study.sweep import run_sweep
-from uvservo.sweep import (
-    ROW_FIELDS,
-    CriteriaSpec,
-    Sweep,
-    judge,
-    load_sweep,
-    parse_sweep,
-    read_trials_csv,
-    trial_seed,
-)
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "sweeps" / "small.toml"
@@ -268,7 +261,7 @@ set = ["estimator.name=rls", "run.max_iterations=200"]
 
 
 def test_the_docs_describe_every_key_of_the_sweep_file_and_every_column():
-    from uvservo.sweep import ConditionsSpec, MethodSpec, ReportSpec, ScenariosSpec, SweepSpec
+    from uvservo.study.spec import ConditionsSpec, MethodSpec, ReportSpec, ScenariosSpec, SweepSpec
 
     text = (ROOT / "docs" / "sweeps.md").read_text()
     for model in (SweepSpec, ScenariosSpec, ConditionsSpec, MethodSpec, CriteriaSpec, ReportSpec):
