@@ -140,11 +140,15 @@ class Pipeline:
         out["run"] = self.run_config.model_dump(mode="json")
         return out
 
-    def servo(self) -> Servo:
-        """The servo loop over the six components: what runs on hardware. Its records carry :meth:`resolved_config`."""
+    def servo(self, confirm=None) -> Servo:
+        """The servo loop over the six components: what runs on hardware. Its records carry :meth:`resolved_config`.
+
+        ``confirm(description) -> bool`` is asked before every motion the
+        servo starts on its own (see :class:`~uvservo.servo.Servo`).
+        """
         return Servo(
             self.robot, self.camera, self.extractor, self.feature, self.estimator, self.control, self.run_config,
-            config=self.resolved_config(), names=self.names,
+            config=self.resolved_config(), names=self.names, confirm=confirm,
         )
 
     def close(self) -> None:

@@ -34,10 +34,11 @@ from .safety import _deliver, _stop
 from .schedule import goal_schedule
 from .sensing import Sensing
 from .stopping import StopRules
+from .taught import GoalRecording, RecordingRobot, RecordingSensing, ReplayRobot, ReplaySensing
 from .triggers import EXPLORE, exploration_policy
 from .whitening import FeatureWhitening
 
-__all__ = ["Servo", "Teaching", "StartView"]
+__all__ = ["Servo", "Teaching", "StartView", "GoalRecording"]
 
 #: views drawn per teaching view for the feature covariance when the image error depends on the pose
 _POSE_NOISE_DRAWS = 40
@@ -197,17 +198,79 @@ class Servo:
 
     def teach_goal(self, start: StartView) -> Teaching:
         """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
+        return self._teach_goal(start, self.robot, self.sensing, self.explorer, self.confirm)
+
+    def record_goal(self) -> GoalRecording:
+        """Teach where the robot stands, the goal, for servo runs from any start (:mod:`uvservo.servo.taught`).
+
+        Measures the image noise here (still frames, dithered views), then
+        makes the goal's teaching motions (auxiliary views, exploratory
+        motions) keeping every joint reading and capture. Ends where it began.
+        """
+        start = self.teach_start()
         settings = start.settings
-        still = lambda: self.sensing.still_points(settings.teach_frames)  # noqa: E731
-        q_desired = self.robot.q
-        desired_frames = self.sensing.frames(settings.teach_frames)
-        points_desired = robust_mean(desired_frames)
-        _check_visible(points_desired, self.sensing.ids, "desired")
+        robot, sensing = RecordingRobot(self.robot), RecordingSensing(self.sensing)
+        explorer = Explorer(robot, self.run_config, self.limits, self.watchdog)  # type: ignore[arg-type]
+        explorer.step_rad, explorer.frames = settings.exploration_step_rad, settings.exploration_frames
+        # the readings, motions and captures of teach_goal, in its order
+        q_desired = robot.q
+        points_desired = robust_mean(sensing.frames(settings.teach_frames))
+        _check_visible(points_desired, sensing.ids, "desired")
         baseline = self.run_config.teach_baseline_rad
         if baseline > 0:
             self.confirm(f"auxiliary teaching views: each of {self.robot.n_joints} joints by {baseline:g} rad in turn "
                          "about the goal, and back")
-        auxiliary = self.explorer.views(still, baseline)
+        auxiliary = explorer.views(lambda: sensing.still_points(settings.teach_frames), baseline)
+        samples: list[tuple[np.ndarray, np.ndarray]] = []
+        if not self.estimator.analytic:
+            self.confirm(self._exploration_text("J_desired at the goal"))
+            explorer.jacobian(sensing.exploratory_points, on_sample=lambda q, s: samples.append((q, s)))
+        n, N = self.robot.n_joints, len(sensing.ids)
+        return GoalRecording(
+            settings, q_desired, np.asarray(self.robot.joint_limits, dtype=float), np.asarray(sensing.ids),
+            np.array(robot.reads).reshape(-1, n), np.array(sensing.captures).reshape(-1, N, 2),
+            np.array(sensing.lost, dtype=bool), points_desired, np.array(auxiliary).reshape(-1, N, 2),
+            np.array([q for q, _ in samples]).reshape(-1, n), np.array([p for _, p in samples]).reshape(-1, N, 2),
+            {"frame_noise_px": settings.frame_noise_px, "noise_px": settings.noise_px},
+        )
+
+    def teaching_from(self, recording: GoalRecording) -> Teaching:
+        """The teaching of a run from where the robot stands to the goal of ``recording``; no motion.
+
+        Takes the initial view here (the settings are those measured at the
+        goal), then replays the goal's readings and captures through
+        :meth:`teach_goal`'s own code.
+        """
+        rc, settings = self.run_config, recording.settings
+        self.sensing.reset()
+        self.sensing.ids = np.asarray(recording.ids)  # the taught point order
+        self.control.reset()
+        self.explorer.travel_rad = 0.0
+        if self.watchdog is not None:
+            self.watchdog.reset()
+        frames = self.sensing.frames(max(rc.noise_frames, 1))
+        frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
+        points = robust_mean(frames[: settings.teach_frames])
+        _check_visible(points, self.sensing.ids, "initial")
+        self.explorer.step_rad, self.explorer.frames = settings.exploration_step_rad, settings.exploration_frames
+        start = StartView(self.robot.q, points, self.sensing.ids, tuple(frames), settings)
+        robot = ReplayRobot(recording)
+        explorer = Explorer(robot, rc)  # type: ignore[arg-type]
+        explorer.step_rad, explorer.frames = settings.exploration_step_rad, settings.exploration_frames
+        return self._teach_goal(start, robot, ReplaySensing(recording), explorer, Confirmation(None))
+
+    def _teach_goal(self, start: StartView, robot, sensing: Sensing, explorer: Explorer, confirm: Confirmation) -> Teaching:
+        settings = start.settings
+        still = lambda: sensing.still_points(settings.teach_frames)  # noqa: E731
+        q_desired = robot.q
+        desired_frames = sensing.frames(settings.teach_frames)
+        points_desired = robust_mean(desired_frames)
+        _check_visible(points_desired, sensing.ids, "desired")
+        baseline = self.run_config.teach_baseline_rad
+        if baseline > 0:
+            confirm(f"auxiliary teaching views: each of {robot.n_joints} joints by {baseline:g} rad in turn "
+                    "about the goal, and back")
+        auxiliary = explorer.views(still, baseline)
         feature = self.feature
         s_desired = np.asarray(feature.start(start.points, points_desired, auxiliary), dtype=float)
         if s_desired.ndim != 1 or not np.isfinite(s_desired).all():
@@ -240,14 +303,14 @@ class Servo:
         to_loop = (lambda s: s) if whitening is None else whitening
         goal_samples = None
         if self.estimator.analytic:  # J_desired from the calibrated model: no exploratory motions
-            self.estimator.reset(self.robot.n_joints, s_desired.shape[0])
+            self.estimator.reset(robot.n_joints, s_desired.shape[0])
             self.estimator.update(q_desired, s_desired)
             J_desired = np.asarray(self.estimator.jacobian(q_desired), dtype=float)
         else:
             samples: list[tuple[np.ndarray, np.ndarray]] = []
-            self.confirm(self._exploration_text("J_desired at the goal"))
-            J_desired = self.explorer.jacobian(
-                lambda: to_loop(self._checked(feature.compute(start.points, self.sensing.points(), points_desired), s_desired.shape)),
+            confirm(self._exploration_text("J_desired at the goal"))
+            J_desired = explorer.jacobian(
+                lambda: to_loop(self._checked(feature.compute(start.points, sensing.points(), points_desired), s_desired.shape)),
                 on_sample=lambda q, s: samples.append((q, s)),
             )
             goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
