@@ -54,7 +54,8 @@ def _frames(seed: int, poses: int):
                 angles = [rng.uniform(20, 35), rng.uniform(25, 45), rng.uniform(-20, 20)]
             else:
                 angles = [*rng.uniform(-30, 30, 2), rng.uniform(-180, 180)]
-            T = make_transform(euler_xyz_deg(angles), np.array([*rng.uniform(-0.05, 0.05, 2), rng.uniform(*depth)])) @ centring
+            centre = np.array([*rng.uniform(-0.05, 0.05, 2), rng.uniform(*depth)])
+            T = make_transform(euler_xyz_deg(angles), centre) @ centring
             truth = project_points(K, invert_transform(T), target.points)
             if not (np.all(truth >= 10) and np.all(truth <= SIZE[0] - 10)):
                 continue
@@ -88,7 +89,8 @@ def main(argv=None) -> None:
     load_before = os.getloadavg()
     print(f"apriltag extraction, {SIZE[0]} x {SIZE[1]} px, OpenCV {cv2.__version__} ({cv2.getNumThreads()} threads), "
           f"{os.cpu_count()} CPUs, load average {load_before[0]:.2f} before")
-    print(f"{'target':<24} {'corner_refinement':<18} {'median ms':>9} {'CPU ms':>7} {'RMS px':>7} {'max px':>7}  goal <= {GOAL_MS:g} ms")
+    header = f"{'target':<24} {'corner_refinement':<18} {'median ms':>9} {'CPU ms':>7} {'RMS px':>7} {'max px':>7}"
+    print(f"{header}  goal <= {GOAL_MS:g} ms")
     for name, target, frames in _frames(args.seed, args.poses):
         for method in ("lines", "subpix", "corner-subpix", "none"):
             ex = AprilTagFeatureExtractor(tag_ids=tuple(int(t) for t in target.tag_ids), corner_refinement=method)
@@ -97,7 +99,8 @@ def main(argv=None) -> None:
             norm = np.linalg.norm(errors, axis=1)  # NaN for a face out of view
             verdict = ("met" if ms <= GOAL_MS else "not met") if method == "lines" else ""
             label = f"{method} (default)" if method == "lines" else method
-            print(f"{name:<24} {label:<18} {ms:9.2f} {cpu:7.2f} {np.sqrt(np.nanmean(norm**2)):7.3f} {np.nanmax(norm):7.3f}  {verdict}")
+            rms = np.sqrt(np.nanmean(norm**2))
+            print(f"{name:<24} {label:<18} {ms:9.2f} {cpu:7.2f} {rms:7.3f} {np.nanmax(norm):7.3f}  {verdict}")
         detector = AprilTagFeatureExtractor(corner_refinement="none")._detector()
         ms, cpu = _median_ms(lambda obs: detector.detectMarkers(obs.image), frames, args.repeats)
         print(f"{name:<24} {'(detection alone)':<18} {ms:9.2f} {cpu:7.2f}")

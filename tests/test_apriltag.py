@@ -35,7 +35,7 @@ TOLERANCE_PX = 0.3
 
 
 def facing(target_centre, angles_deg, T_centre_target=None) -> np.ndarray:
-    """``T_world_target``: the target's centre at ``target_centre``, tilted by ``angles_deg`` (xyz Euler), camera at the origin."""
+    """``T_world_target``: the target's centre at ``target_centre``, turned by ``angles_deg`` (xyz Euler); camera at the origin."""
     T = make_transform(euler_xyz_deg(angles_deg), np.asarray(target_centre, float))
     return T if T_centre_target is None else T @ T_centre_target
 
@@ -52,7 +52,9 @@ def observe(target, T_world_target, image=None):
 
 
 def inside(xy, margin=8.0) -> bool:
-    return bool(np.all(np.isfinite(xy)) and np.all(xy >= margin) and np.all(xy[:, 0] <= SIZE[0] - margin) and np.all(xy[:, 1] <= SIZE[1] - margin))
+    if not np.all(np.isfinite(xy)):
+        return False
+    return bool(np.all(xy >= margin) and np.all(xy[:, 0] <= SIZE[0] - margin) and np.all(xy[:, 1] <= SIZE[1] - margin))
 
 
 # ----------------------------------------------------------------- accuracy over poses
@@ -92,7 +94,10 @@ def test_lines_are_more_accurate_than_the_detectors_refinements():
     board = tag_board(2, 3, tag_size_m=0.03)
     rng = np.random.default_rng(3)
     rms = {}
-    cases = [observe(board, facing([0, 0, rng.uniform(0.35, 0.6)], [*rng.uniform(-30, 30, 2), rng.uniform(-180, 180)], board_centred(board))) for _ in range(4)]
+    cases = []
+    for _ in range(4):
+        turn = [*rng.uniform(-30, 30, 2), rng.uniform(-180, 180)]
+        cases.append(observe(board, facing([0, 0, rng.uniform(0.35, 0.6)], turn, board_centred(board))))
     for method in ("lines", "subpix", "corner-subpix"):
         ex = AprilTagFeatureExtractor(corner_refinement=method, tag_ids=tuple(range(6)))
         errors = np.concatenate([ex.extract(obs).xy - truth for obs, truth in cases])
@@ -279,7 +284,8 @@ def test_box_faces_out_of_view_are_missing():
 
 def test_angled_boards_are_found_on_both_boards():
     target = angled_boards(fold_deg=60, tag_size_m=0.04)
-    hinge, outer = target.faces[1].T_target_face[:3, 3], target.faces[1].T_target_face[:3, :3] @ [target.faces[1].size_m[0], 0, 0]
+    right = target.faces[1]
+    hinge, outer = right.T_target_face[:3, 3], right.T_target_face[:3, :3] @ [right.size_m[0], 0, 0]
     assert hinge[2] == 0.0 and outer[2] > 0.05  # the outer edges lie behind the hinge, seen from -z
     obs, truth = observe(target, facing([0, -0.04, 0.55], [0, 0, 0]))
     out = AprilTagFeatureExtractor(tag_ids=tuple(target.tag_ids)).extract(obs)
@@ -292,7 +298,8 @@ def test_angled_boards_are_found_on_both_boards():
 
 def test_box_faces_face_outward_and_their_corners_lie_on_the_box():
     size = np.array([0.2, 0.16, 0.12])
-    box = box_target(box_size_m=tuple(size), faces=("front", "back", "left", "right", "top", "bottom"), rows=1, cols=1, tag_size_m=0.05)
+    every = ("front", "back", "left", "right", "top", "bottom")
+    box = box_target(box_size_m=tuple(size), faces=every, rows=1, cols=1, tag_size_m=0.05)
     for face in box.faces:
         inward = face.T_target_face[:3, 2]
         centre = face.T_target_face[:3, :3] @ np.r_[np.array(face.size_m) / 2, 0.0] + face.T_target_face[:3, 3]

@@ -28,7 +28,8 @@ def target_pose(t: float) -> np.ndarray:
     """The board's pose at ``t`` in [0, 1]: it slides, turns and tilts in front of a camera at the origin."""
     w, h = BOARD.faces[0].size_m
     centre = np.array([-0.05 + 0.1 * t, 0.03 * np.sin(3 * t), 0.45 + 0.1 * t])
-    return make_transform(euler_xyz_deg([20 * t - 10, 15 - 30 * t, 40 * t]), centre) @ make_transform(None, np.array([-w / 2, -h / 2, 0.0]))
+    T_centre_board = make_transform(None, np.array([-w / 2, -h / 2, 0.0]))
+    return make_transform(euler_xyz_deg([20 * t - 10, 15 - 30 * t, 40 * t]), centre) @ T_centre_board
 
 
 def write_video(path, frames: int = FRAMES, fps: float = FPS, seed: int = 0) -> list[np.ndarray]:

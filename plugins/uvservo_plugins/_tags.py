@@ -102,7 +102,9 @@ def corner_ids(tag_ids) -> np.ndarray:
     return (4 * tags[:, None] + np.arange(4)).reshape(-1)
 
 
-def tag_image(tag_id: int, dictionary: str = DEFAULT_DICTIONARY, pixels_per_cell: int = 10, quiet_zone_cells: int = 1) -> np.ndarray:
+def tag_image(
+    tag_id: int, dictionary: str = DEFAULT_DICTIONARY, pixels_per_cell: int = 10, quiet_zone_cells: int = 1
+) -> np.ndarray:
     """The printable image ``(S, S)`` uint8 of one tag, with a white quiet zone.
 
     Parameters
@@ -123,7 +125,9 @@ def tag_image(tag_id: int, dictionary: str = DEFAULT_DICTIONARY, pixels_per_cell
         spans pixels ``quiet_zone_cells * pixels_per_cell`` to ``S - quiet_zone_cells * pixels_per_cell``.
     """
     if pixels_per_cell < 1 or quiet_zone_cells < 1:
-        raise ValueError(f"pixels_per_cell and quiet_zone_cells must be >= 1, got {pixels_per_cell} and {quiet_zone_cells}")
+        raise ValueError(
+            f"pixels_per_cell and quiet_zone_cells must be >= 1, got {pixels_per_cell} and {quiet_zone_cells}"
+        )
     d = _dictionary(dictionary)
     _check_tag_id(tag_id, d)
     side = tag_cells(d) * pixels_per_cell
@@ -164,7 +168,7 @@ class TagFace:
 
     @property
     def dots_per_inch(self) -> float:
-        """The print resolution at which the texture's tags have their size (``cv2.imwrite`` the texture, print at this)."""
+        """The print resolution at which the texture's tags have their size: write the texture, print it at this."""
         return self.pixels_per_m * 0.0254
 
     @property
@@ -264,7 +268,8 @@ def _face(
     corners = []
     for t, (x, y) in zip(tag_ids, origins):
         x, y = x + offset[0], y + offset[1]
-        texture[y : y + tag_px, x : x + tag_px] = cv2.aruco.generateImageMarker(d, int(t), tag_px, borderBits=_BORDER_BITS)
+        marker = cv2.aruco.generateImageMarker(d, int(t), tag_px, borderBits=_BORDER_BITS)
+        texture[y : y + tag_px, x : x + tag_px] = marker
         square = np.array([[x, y], [x + tag_px, y], [x + tag_px, y + tag_px], [x, y + tag_px]], dtype=float) / ppm
         corners.append(np.column_stack([square, np.zeros(4)]))
     return TagFace(
@@ -381,7 +386,9 @@ def box_target(
         n, x, y = (np.array(v, dtype=float) for v in BOX_FACES[name])
         z = -n
         width, height = float(np.abs(x) @ size), float(np.abs(y) @ size)
-        face = _face(np.eye(4), rows, cols, next_id, tag_size_m, gap, margin, dictionary, pixels_per_cell, (width, height))
+        face = _face(
+            np.eye(4), rows, cols, next_id, tag_size_m, gap, margin, dictionary, pixels_per_cell, (width, height)
+        )
         # centred on the box's face (the texture's whole pixels may make it a fraction of a pixel larger or smaller)
         w, h = face.size_m
         T = make_transform(np.column_stack([x, y, z]), n * (np.abs(n) @ size) / 2 - x * w / 2 - y * h / 2)
@@ -491,13 +498,13 @@ def render_target(
             raise ValueError("a face of the target reaches behind the camera; render_target does not clip")
         drawn.append((float(outline[:, 2].mean()), face, R, t))
     for _, face, R, t in sorted(drawn, key=lambda d: -d[0]):
-        H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ np.diag([1.0 / face.pixels_per_m, 1.0 / face.pixels_per_m, 1.0])
+        metres = np.diag([1.0 / face.pixels_per_m, 1.0 / face.pixels_per_m, 1.0])  # texture pixels to the face's plane
+        H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ metres
         H = to_cv @ H @ to_ours
         size = (width * s, height * s)
         texture = cv2.warpPerspective(face.texture.astype(np.float32), H, size, flags=cv2.INTER_LINEAR, borderValue=0.0)
-        cover = cv2.warpPerspective(
-            np.ones(face.texture.shape, np.float32), H, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0
-        )
+        ones = np.ones(face.texture.shape, np.float32)
+        cover = cv2.warpPerspective(ones, H, size, flags=cv2.INTER_LINEAR, borderValue=0.0)
         canvas = canvas * (1.0 - cover) + texture
     if s > 1:
         canvas = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)

@@ -24,7 +24,15 @@ from uvservo.config import ComponentConfig
 from uvservo.errors import UvservoError
 from uvservo.interfaces import Camera, Observation
 
-__all__ = ["VideoCamera", "VideoCameraConfig", "CameraError", "EndOfVideoError", "TEST_PATTERN", "BACKENDS", "pattern_image"]
+__all__ = [
+    "VideoCamera",
+    "VideoCameraConfig",
+    "CameraError",
+    "EndOfVideoError",
+    "TEST_PATTERN",
+    "BACKENDS",
+    "pattern_image",
+]
 
 #: the ``source`` of a still test pattern in place of a device
 TEST_PATTERN = "test-pattern"
@@ -198,11 +206,17 @@ class VideoCamera(Camera):
         if self._kind == "file":
             given = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
             file_fps = cap.get(cv2.CAP_PROP_FPS)
-            for name, asked, got in (("image_width_px", c.image_width_px, given[0]), ("image_height_px", c.image_height_px, given[1])):
+            requests = (("image_width_px", c.image_width_px), ("image_height_px", c.image_height_px))
+            for (name, asked), got in zip(requests, given):
                 if asked is not None and asked != got:
-                    raise CameraError(f"{where} has frames of {given[0]} x {given[1]} px; {name} = {asked} cannot be asked of a file (leave it unset)")
+                    raise CameraError(
+                        f"{where} has frames of {given[0]} x {given[1]} px; {name} = {asked} cannot be asked of a file "
+                        "(leave it unset)"
+                    )
             if c.fps is not None and not math.isclose(c.fps, file_fps, rel_tol=1e-3):
-                raise CameraError(f"{where} plays at {file_fps:g} fps; fps = {c.fps:g} cannot be asked of a file (leave it unset)")
+                raise CameraError(
+                    f"{where} plays at {file_fps:g} fps; fps = {c.fps:g} cannot be asked of a file (leave it unset)"
+                )
             if file_fps > 0:
                 self._period_s = 1.0 / file_fps
         else:
@@ -228,7 +242,10 @@ class VideoCamera(Camera):
                 cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
         asked = (c.image_width_px, c.image_height_px)
         if self._kind != "file" and any(a is not None and a != g for a, g in zip(asked, given)):
-            warnings.warn(f"{where} gives frames of {given[0]} x {given[1]} px, not the {asked[0]} x {asked[1]} asked for", stacklevel=3)
+            warnings.warn(
+                f"{where} gives frames of {given[0]} x {given[1]} px, not the {asked[0]} x {asked[1]} asked for",
+                stacklevel=3,
+            )
         self._size = given
 
     def close(self) -> None:

@@ -76,7 +76,9 @@ class UndistortConfig(ComponentConfig):
     def _intrinsics(cls, value):
         K = np.asarray(value, dtype=float)
         if not (K[0, 0] > 0 and K[1, 1] > 0 and np.allclose(K[2], [0.0, 0.0, 1.0]) and K[1, 0] == 0.0):
-            raise ValueError(f"expected an intrinsic matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {value}")
+            raise ValueError(
+                f"expected an intrinsic matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {value}"
+            )
         return value
 
 
@@ -100,7 +102,10 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
         "inside); 'corner-subpix': cv2.cornerSubPix on the detector's corners (0.20-0.81 px); 'none' (0.6-1.0 px)",
     )
     refinement_window_px: int = Field(
-        4, ge=1, le=20, description="half-size of the window of 'subpix' and 'corner-subpix' (and of the start of 'lines')"
+        4,
+        ge=1,
+        le=20,
+        description="half-size of the window of 'subpix' and 'corner-subpix' (and of the start of 'lines')",
     )
     threshold_window_min_px: int = Field(
         23,
@@ -118,7 +123,8 @@ class AprilTagFeatureExtractorConfig(ComponentConfig):
     undistort: UndistortConfig | None = Field(
         None,
         description="calibration assumed: the camera's intrinsics and lens distortion (from cv2.calibrateCamera), to "
-        "remove the lens's distortion from the corners (cv2.undistortPoints with P = the camera matrix, iterated to convergence). The "
+        "remove the lens's distortion from the corners (cv2.undistortPoints with P = the camera matrix, iterated to "
+        "convergence). The "
         "uncalibrated servo needs no lens model; this is for users who have one",
     )
 
@@ -164,7 +170,7 @@ def undistort_pixels(xy: np.ndarray, camera_matrix: np.ndarray, distortion: np.n
 
 
 def _bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Grey levels (float) of ``image (H, W)`` at ``xy (..., 2)`` (OpenCV's coordinates), bilinear, the border replicated.
+    """Grey levels (float) of ``image (H, W)`` at ``xy (..., 2)``, OpenCV's coordinates, bilinear, border replicated.
 
     In numpy rather than cv2.remap: a few thousand samples, where remap's threads cost more than they save.
     """
@@ -194,7 +200,9 @@ def _fit_lines(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.
     return np.stack([nx, ny], axis=-1), nx * cx + ny * cy
 
 
-def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, iterations: int = 2) -> tuple[np.ndarray, np.ndarray]:
+def refine_corners_by_lines(
+    gray: np.ndarray, quads: np.ndarray, cells: int, iterations: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
     """Tag corners where lines fitted to the sides of the black border meet.
 
     Parameters
@@ -248,7 +256,8 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
     for last in [False] * (iterations - 1) + [True]:
         a = q.reshape(-1, 2)
         ds = (q[:, _NEXT] - q).reshape(-1, 2)
-        n = np.stack([-ds[:, 1], ds[:, 0]], axis=-1) * (inward / np.maximum(np.hypot(ds[:, 0], ds[:, 1]), 1e-9)[:, None])
+        scale = inward / np.maximum(np.hypot(ds[:, 0], ds[:, 1]), 1e-9)[:, None]
+        n = np.stack([-ds[:, 1], ds[:, 0]], axis=-1) * scale
         base = a + _ALONG[:, None, None] * ds  # (S, M, 2)
         step = half[:, None] * n  # (M, 2)
         profile = _bilinear(image, base + _OFFSETS[:, None, None, None] * step)  # (P, S, M)
@@ -278,8 +287,11 @@ def refine_corners_by_lines(gray: np.ndarray, quads: np.ndarray, cells: int, ite
         n1, c1 = normal[:, _PREV], c[:, _PREV]
         det = n1[..., 0] * normal[..., 1] - n1[..., 1] * normal[..., 0]
         safe = np.where(np.abs(det) > 1e-6, det, 1.0)
-        corner = np.stack([(c1 * normal[..., 1] - n1[..., 1] * c) / safe, (n1[..., 0] * c - c1 * normal[..., 0]) / safe], -1)
-        ok = (weights.sum(0) >= 4).reshape(T, 4).all(-1) & (np.abs(det) > 1e-6).all(-1) & np.isfinite(corner).all((-1, -2))
+        x = (c1 * normal[..., 1] - n1[..., 1] * c) / safe
+        y = (n1[..., 0] * c - c1 * normal[..., 0]) / safe
+        corner = np.stack([x, y], -1)
+        ok = (weights.sum(0) >= 4).reshape(T, 4).all(-1) & (np.abs(det) > 1e-6).all(-1)
+        ok &= np.isfinite(corner).all((-1, -2))
         q = np.where(ok[:, None, None], corner, q)
     moved = np.linalg.norm(q - start[todo], axis=-1).max(-1)
     ok &= moved < 0.5 * length[todo].min(-1) / cells + 1.0
@@ -335,7 +347,10 @@ class AprilTagFeatureExtractor(FeatureExtractor):
     def _gray(self, observation: Observation) -> np.ndarray:
         image = observation.image
         if image is None:
-            raise ValueError("the 'apriltag' extractor needs an observation with an image (a camera that takes pictures); got one without")
+            raise ValueError(
+                "the 'apriltag' extractor needs an observation with an image (a camera that takes pictures); "
+                "got one without"
+            )
         image = np.asarray(image)
         if image.dtype != np.uint8:
             raise ValueError(f"the 'apriltag' extractor expects a uint8 image, got dtype {image.dtype}")
