@@ -65,7 +65,7 @@ def test_forward_kinematics_matches_pybullets_link_state(urdf, seed):
     assert np.abs(r.ee_pose() @ r.T_ee_cam - r.camera_pose()).max() < 1e-6
 
 
-@pytest.mark.parametrize("urdf", [PANDA, KUKA])
+@pytest.mark.parametrize("urdf", [PANDA, KUKA, XARM])
 def test_forward_kinematics_matches_the_kinematic_model_of_the_urdf(urdf):
     """The same chain as uvservo.math.urdf.UrdfChain, the model a calibrated baseline reads."""
     from uvservo.math.urdf import UrdfChain
@@ -158,8 +158,14 @@ def test_clear_errors_for_a_missing_urdf_and_unknown_names():
 def test_a_command_of_the_wrong_length_or_too_fast_is_refused():
     r = robot(PANDA)
     q0 = r.q
-    with pytest.raises(ValueError, match=r"shape \(7,\)"):
+    with pytest.raises(ValueError, match=r"shape \(7,\) \(one value per joint of \['panda_joint1', "):
         r.apply_velocity(np.zeros(6), 1.0)
+    with pytest.raises(ValueError, match=r"finite; joint\(s\) \['panda_joint3'\] are \[nan\]"):
+        r.apply_velocity(np.array([0, 0, np.nan, 0, 0, 0, 0]), 1.0)
+    with pytest.raises(JointLimitError, match=r"apply_velocity: joint 4 \(panda_joint4\) would reach .* deg, beyond its"):
+        r.apply_velocity(np.array([0, 0, 0, 10.0, 0, 0, 0]), 1.0)
+    with pytest.raises(ValueError, match="dt must be finite and >= 0"):
+        r.apply_velocity(np.zeros(7), -0.1)
     fast = np.zeros(7)
     fast[6] = 2.7  # the URDF's 2.61 rad/s for panda_joint7
     with pytest.raises(JointLimitError, match="velocity limit 2.61"):

@@ -14,7 +14,7 @@ from uvservo.math.dh import forward_kinematics, geometric_jacobian
 from uvservo.math.kinematic_model import DHModel, KinematicModel
 from uvservo.math.puma560 import PUMA560_DH, PUMA560_JOINT_LIMITS_RAD, puma560_model
 from uvservo.math.transforms import euler_xyz_deg, invert_transform, make_transform
-from uvservo.math.urdf import UrdfChain, read_urdf
+from uvservo.math.urdf import UrdfChain, chain_frames, point_jacobian, read_urdf, urdf_joints
 
 pybullet = pytest.importorskip("pybullet")
 pybullet_data = pytest.importorskip("pybullet_data")
@@ -175,6 +175,42 @@ def test_a_chain_that_cannot_be_built_is_named(kwargs, words):
         UrdfChain(**kwargs)
     for word in words:
         assert word in str(err.value)
+
+
+def test_joints_named_in_a_transmission_are_not_the_robots_and_limits_are_read_as_written():
+    urdf = SLIDER.replace(
+        "</robot>",
+        "<transmission name='t'><joint name='slide'><hardwareInterface>x</hardwareInterface></joint></transmission>"
+        "</robot>",
+    )
+    assert [j.name for j in urdf_joints(urdf)] == ["slide", "spin", "mount"]
+    joints = {j.name: j for j in urdf_joints(urdf)}
+    slide, spin = joints["slide"], joints["spin"]
+    assert (slide.lower, slide.upper, slide.limits) == (-0.5, 0.5, (-0.5, 0.5))
+    assert math.isnan(spin.lower) and spin.limits == (-math.inf, math.inf) and spin.movable
+    np.testing.assert_array_equal(slide.motion(0.25)[:3, 3], 0.25 * slide.axis)
+    with pytest.raises(ValueError, match="limit velocity is 'fast', expected a number"):
+        urdf_joints(SLIDER.replace('velocity="1"', 'velocity="fast"'))
+
+
+def test_chain_frames_from_a_start_pose_is_that_pose_times_the_chain():
+    chain = CHAINS["iiwa"]
+    q = np.radians([10.0, -20.0, 30.0, -40.0, 50.0, -60.0, 70.0])
+    T_start = make_transform(euler_xyz_deg((5.0, 10.0, -15.0)), (0.1, -0.2, 0.3))
+    T, axes = chain_frames(chain.path, q, T_start)
+    np.testing.assert_allclose(T, T_start @ chain.T_base_flange(q), atol=1e-12)
+    np.testing.assert_array_equal(point_jacobian(axes, T[:3, 3], 8, [1, 0, 2, 3, 4, 5, -1])[:, [6, 7]], 0.0)
+
+
+def test_a_loop_of_joints_is_an_error_not_a_hang():
+    loop = (
+        "<robot name='loop'><joint name='a' type='revolute'><parent link='x'/><child link='y'/>"
+        "<limit lower='-1' upper='1'/></joint><joint name='b' type='revolute'><parent link='y'/><child link='x'/>"
+        "<limit lower='-1' upper='1'/></joint><joint name='c' type='fixed'><parent link='w'/><child link='z'/></joint>"
+        "</robot>"
+    )
+    with pytest.raises(ValueError, match="is not above"):
+        UrdfChain(loop, base_link="w", ee_link="x")
 
 
 def test_a_missing_urdf_names_where_it_was_looked_for(tmp_path):

@@ -21,7 +21,7 @@ import numpy as np
 
 from uvservo.math.kinematic_model import KinematicModel
 
-__all__ = ["UrdfJoint", "UrdfChain", "read_urdf", "urdf_joints"]
+__all__ = ["UrdfJoint", "UrdfChain", "read_urdf", "urdf_joints", "chain_frames", "point_jacobian"]
 
 #: joint types that move, and the one that only places its child
 _MOVING = ("revolute", "continuous", "prismatic")
@@ -42,7 +42,11 @@ class UrdfJoint:
         Unit axis of motion in the joint frame.
     limits : (lower, upper)
         rad (m for prismatic); infinite for a continuous joint, and for a
-        revolute or prismatic one without ``lower < upper`` (as PyBullet takes it).
+        revolute or prismatic one without ``lower < upper`` (as PyBullet takes it;
+        a missing ``lower`` or ``upper`` is 0, as the URDF specification says).
+    lower, upper, velocity, effort : float
+        The ``<limit>`` element's attributes as written (rad or m, rad/s or
+        m/s, N m or N); NaN where the URDF gives none.
     """
 
     name: str
@@ -52,6 +56,27 @@ class UrdfJoint:
     T_parent_joint: np.ndarray
     axis: np.ndarray
     limits: tuple[float, float]
+    lower: float = math.nan
+    upper: float = math.nan
+    velocity: float = math.nan
+    effort: float = math.nan
+
+    @property
+    def movable(self) -> bool:
+        """Whether the joint takes a position: revolute, continuous or prismatic."""
+        return self.type in _MOVING
+
+    def motion(self, q: float) -> np.ndarray:
+        """``(4, 4)`` the joint's motion at position ``q`` (rad, or m for prismatic), in the joint frame.
+
+        The identity for a joint that does not move.
+        """
+        T = np.eye(4)
+        if self.type == "prismatic":
+            T[:3, 3] = q * self.axis
+        elif self.type in ("revolute", "continuous"):
+            T[:3, :3] = _axis_rotation(self.axis, q)
+        return T
 
 
 def read_urdf(urdf: str | Path) -> str:
@@ -119,28 +144,46 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     )
 
 
-def _limits(joint, kind: str) -> tuple[float, float]:
+def _limit_attributes(joint, where: str) -> dict[str, float]:
+    """The ``<limit>`` attributes lower, upper, velocity and effort of ``joint``; NaN where absent."""
     limit = joint.find("limit")
-    if kind == "continuous" or limit is None:
+    out = {}
+    for key in ("lower", "upper", "velocity", "effort"):
+        raw = None if limit is None else limit.get(key)
+        try:
+            out[key] = math.nan if raw is None else float(raw)
+        except ValueError:
+            raise ValueError(f"{where}: limit {key} is {raw!r}, expected a number") from None
+    return out
+
+
+def _limits(kind: str, lower: float, upper: float) -> tuple[float, float]:
+    if kind == "continuous" or (math.isnan(lower) and math.isnan(upper)):
         return (-math.inf, math.inf)
-    lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+    lower, upper = (0.0 if math.isnan(v) else v for v in (lower, upper))
     return (lower, upper) if lower < upper else (-math.inf, math.inf)
 
 
-def urdf_joints(urdf: str | Path) -> list[UrdfJoint]:
-    """Every joint of ``urdf`` (text, path or PyBullet data name, as :func:`read_urdf`), in file order.
+def urdf_joints(urdf: str | Path | ET.Element) -> list[UrdfJoint]:
+    """Every joint of ``urdf`` (text, path or PyBullet data name, as :func:`read_urdf`, or the parsed
+    ``<robot>`` element), in file order.
 
-    Raises ValueError for XML that is not a URDF robot, or a joint without
-    parent or child.
+    Only the robot's own ``<joint>`` elements count, not those a ``<transmission>`` names.
+
+    Raises ValueError for XML that is not a URDF robot, a joint without
+    parent or child, or a limit that is not a number.
     """
-    try:
-        root = ET.fromstring(read_urdf(urdf))
-    except ET.ParseError as err:
-        raise ValueError(f"the URDF is not well-formed XML: {err}") from None
+    if isinstance(urdf, ET.Element):
+        root = urdf
+    else:
+        try:
+            root = ET.fromstring(read_urdf(urdf))
+        except ET.ParseError as err:
+            raise ValueError(f"the URDF is not well-formed XML: {err}") from None
     if root.tag != "robot":
         raise ValueError(f"a URDF's root element is <robot>, got <{root.tag}>")
     joints = []
-    for element in root.iter("joint"):
+    for element in root.findall("joint"):
         name = element.get("name", "?")
         where = f"URDF joint {name!r}"
         kind = element.get("type", "")
@@ -155,10 +198,68 @@ def urdf_joints(urdf: str | Path) -> list[UrdfJoint]:
         norm = float(np.linalg.norm(axis))
         if kind in _MOVING and norm == 0.0:
             raise ValueError(f"{where}: the axis must not be zero")
+        limit = _limit_attributes(element, where)
         joints.append(
-            UrdfJoint(name, kind, parent.get("link"), child.get("link"), T, axis / (norm or 1.0), _limits(element, kind))
+            UrdfJoint(
+                name, kind, parent.get("link"), child.get("link"), T, axis / (norm or 1.0),
+                _limits(kind, limit["lower"], limit["upper"]), **limit,
+            )
         )
     return joints
+
+
+def chain_frames(
+    path, positions, T_start: np.ndarray | None = None
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, bool]]]:
+    """Walk the joints ``path`` (parent to child) at ``positions``, one per joint of it that is not fixed.
+
+    Parameters
+    ----------
+    path : sequence of UrdfJoint
+        Joints from a link down to another; fixed ones only place their child.
+    positions : iterable of float
+        rad (m for prismatic), one per joint of ``path`` that is not fixed, in order.
+    T_start : (4, 4) ndarray, optional
+        The first link's pose in the frame the result is given in; default the identity.
+
+    Returns
+    -------
+    T : (4, 4) ndarray
+        The last link's pose.
+    axes : list of (origin (3,), axis (3,), prismatic)
+        Each moving joint's origin (m) and unit axis, in the same frame.
+    """
+    values = iter(positions)
+    T = np.eye(4) if T_start is None else np.array(T_start, dtype=float)
+    axes = []
+    for j in path:
+        T = T @ j.T_parent_joint
+        if j.type == _FIXED:
+            continue
+        value = next(values)
+        axes.append((T[:3, 3].copy(), T[:3, :3] @ j.axis, j.type == "prismatic"))
+        T = T @ j.motion(value)
+    return T, axes
+
+
+def point_jacobian(axes, p: np.ndarray, n: int | None = None, columns=None) -> np.ndarray:
+    """Geometric Jacobian ``(6, n)`` of the point ``p (3,)`` m moved by the joint ``axes`` of :func:`chain_frames`.
+
+    Rows: linear (m/rad) then angular (rad/rad) velocity, in the frame of ``axes``. ``columns`` gives each
+    axis's column (default: in order; -1 leaves the axis out), ``n`` the number of columns (default: one
+    per axis).
+    """
+    columns = range(len(axes)) if columns is None else columns
+    J = np.zeros((6, len(axes) if n is None else n))
+    for (origin, axis, prismatic), k in zip(axes, columns):
+        if k < 0:
+            continue
+        if prismatic:
+            J[:3, k] = axis
+        else:
+            J[:3, k] = np.cross(axis, p - origin)
+            J[3:, k] = axis
+    return J
 
 
 class UrdfChain(KinematicModel):
@@ -204,7 +305,7 @@ class UrdfChain(KinematicModel):
         path = []
         link = ee_link
         while link != base_link:
-            if link not in by_child:
+            if link not in by_child or len(path) > len(joints):  # the second: a loop of joints
                 raise ValueError(f"base_link {base_link!r} is not above ee_link {ee_link!r} in the URDF")
             path.append(by_child[link])
             link = by_child[link].parent
@@ -256,22 +357,7 @@ class UrdfChain(KinematicModel):
 
     def _frames(self, q) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, bool]]]:
         """The flange pose ``(4, 4)`` and each moving joint's ``(origin (3,), axis (3,), prismatic)`` in the base frame."""
-        values = iter(self._q(q))
-        T = np.eye(4)
-        axes = []
-        for j in self.path:
-            T = T @ j.T_parent_joint
-            if j.type == _FIXED:
-                continue
-            value = next(values)
-            axes.append((T[:3, 3].copy(), T[:3, :3] @ j.axis, j.type == "prismatic"))
-            motion = np.eye(4)
-            if j.type == "prismatic":
-                motion[:3, 3] = value * j.axis
-            else:
-                motion[:3, :3] = _axis_rotation(j.axis, value)
-            T = T @ motion
-        return T, axes
+        return chain_frames(self.path, self._q(q))
 
     def T_base_flange(self, q: np.ndarray) -> np.ndarray:
         """Pose ``(4, 4)`` of ``ee_link`` in ``base_link``'s frame at joints ``q (n,)``."""
@@ -280,12 +366,4 @@ class UrdfChain(KinematicModel):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian ``(6, n)`` of ``ee_link``'s origin in ``base_link``'s frame at ``q (n,)``."""
         T, axes = self._frames(q)
-        p = T[:3, 3]
-        J = np.zeros((6, len(axes)))
-        for k, (origin, axis, prismatic) in enumerate(axes):
-            if prismatic:
-                J[:3, k] = axis
-            else:
-                J[:3, k] = np.cross(axis, p - origin)
-                J[3:, k] = axis
-        return J
+        return point_jacobian(axes, T[:3, 3])

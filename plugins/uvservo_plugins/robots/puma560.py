@@ -20,7 +20,7 @@ from uvservo.math.ik import inverse_kinematics
 from uvservo.math.puma560 import PUMA560_DH, PUMA560_JOINT_LIMITS_RAD
 from uvservo.math.transforms import euler_xyz_deg, make_transform
 
-from ._joint_state import JointStateRobot
+from ._joint_state import JointStateRobot, finite_fields
 
 __all__ = ["Puma560RobotConfig", "Puma560Robot", "DEFAULT_Q_START_RAD"]
 
@@ -70,12 +70,7 @@ class Puma560RobotConfig(ComponentConfig):
         "branch, within ~1e-13 rad (which a run's trajectory can amplify into a step more or less)",
     )
 
-    @field_validator("q_start_rad", "camera_translation_m", "camera_rotation_deg")
-    @classmethod
-    def _finite(cls, value):
-        if not all(math.isfinite(v) for v in value):
-            raise ValueError(f"expected finite numbers, got {value}")
-        return value
+    _finite = finite_fields("q_start_rad", "camera_translation_m", "camera_rotation_deg")
 
     @field_validator("joint_limits_deg")
     @classmethod
@@ -126,8 +121,6 @@ class Puma560Robot(JointStateRobot):
         self._init_joints(_limits_rad(cfg.joint_limits_deg), np.array(cfg.q_start_rad, dtype=float))
         self._T_flange_cam = make_transform(euler_xyz_deg(cfg.camera_rotation_deg), cfg.camera_translation_m)
         self._chain = DHChain(self._dh, self._T_flange_cam)
-        # the limits as floats, for the check of every command
-        self._lo, self._hi = self._limits[:, 0].tolist(), self._limits[:, 1].tolist()
 
     # ------------------------------------------------------------ the camera mount
 
@@ -144,9 +137,7 @@ class Puma560Robot(JointStateRobot):
         Raises ValueError for a wrong shape or non-finite values and
         :class:`~uvservo.errors.JointLimitError` outside the joint limits.
         """
-        q = self._joint_vector(q, "q")
-        self._check_within_limits(q, "reset")
-        self._q = q.copy()
+        self._reset_joints(q)
 
     def apply_velocity(self, qdot: np.ndarray, dt: float) -> None:
         """Integrate ``q += qdot * dt``; ``qdot (6,)`` rad/s, ``dt`` seconds.
@@ -155,23 +146,7 @@ class Puma560Robot(JointStateRobot):
         ``dt``, and :class:`~uvservo.errors.JointLimitError`, without moving,
         when the step would leave the joint limits.
         """
-        # the usual command, a finite float (6,) array, checked on floats; anything else the long way
-        if not (
-            type(qdot) is np.ndarray and qdot.dtype == np.float64 and qdot.shape == (6,)
-            and math.isfinite(float(qdot @ qdot))
-        ):
-            qdot = self._joint_vector(qdot, "qdot")
-        if type(dt) is not float:
-            try:
-                dt = float(dt)
-            except (TypeError, ValueError):
-                raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
-        if not (math.isfinite(dt) and dt >= 0.0):
-            raise ValueError(f"dt must be finite and >= 0 seconds, got {dt}")
-        q_next = self._q + qdot * dt
-        if not all(lo <= v <= hi for v, lo, hi in zip(q_next.tolist(), self._lo, self._hi)):
-            self._check_within_limits(q_next, "apply_velocity")
-        self._q = q_next
+        self._q = self._step(qdot, dt)[2]
 
     # ------------------------------------------------------------ kinematics
 

@@ -64,11 +64,7 @@ class PybulletPuma560Robot(Puma560Robot):
             super().apply_velocity(qdot, dt)
             self._write(self._q)
             return
-        qdot = self._joint_vector(qdot, "qdot")
-        dt = float(dt)
-        if not (np.isfinite(dt) and dt >= 0.0):
-            raise ValueError(f"dt must be finite and >= 0 seconds, got {dt}")
-        self._check_within_limits(self._q + qdot * dt, "apply_velocity")
+        qdot, dt, _ = self._step(qdot, dt)
         p, c = self._p, self._client
         steps = int(round(dt * self.config.physics_rate_hz))
         p.setTimeStep(1.0 / self.config.physics_rate_hz, physicsClientId=c)

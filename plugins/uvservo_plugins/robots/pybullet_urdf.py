@@ -46,12 +46,12 @@ from pydantic import Field, field_validator, model_validator
 
 from uvservo.config import ComponentConfig
 from uvservo.errors import ConfigError, JointLimitError, UnreachableError
-from uvservo.interfaces import Robot
 from uvservo.math.kinematics import interpolate_poses, pose_residual
 from uvservo.math.transforms import euler_xyz_deg, make_transform
-from uvservo.sim import SimulatedRobot
+from uvservo.math.urdf import UrdfChain, UrdfJoint, chain_frames, point_jacobian, urdf_joints
 
 from .._pybullet_world import world
+from ._joint_state import JointStateRobot, finite_fields
 
 __all__ = [
     "PybulletUrdfRobot",
@@ -144,47 +144,12 @@ def resolve_urdf(urdf: str) -> Path:
     )
 
 
-def _floats(text: str | None, n: int, what: str) -> np.ndarray:
-    if text is None:
-        return np.zeros(n)
-    try:
-        v = np.array([float(x) for x in text.split()])
-    except ValueError:
-        raise ConfigError(f"{what}: expected {n} numbers, got {text!r}") from None
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ConfigError(f"{what}: expected {n} finite numbers, got {text!r}")
-    return v
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw: rotations about the fixed x, y then z axes, ``Rz(yaw) Ry(pitch) Rx(roll)``."""
-    cr, sr = math.cos(rpy[0]), math.sin(rpy[0])
-    cp, sp = math.cos(rpy[1]), math.sin(rpy[1])
-    cy, sy = math.cos(rpy[2]), math.sin(rpy[2])
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
 def _matrix_rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw of a rotation matrix (the inverse of :func:`_rpy_matrix`)."""
+    """URDF roll-pitch-yaw of a rotation matrix (the inverse of the URDF's ``Rz(yaw) Ry(pitch) Rx(roll)``)."""
     pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
     if abs(R[2, 0]) < 1.0 - 1e-12:
         return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
     return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])  # gimbal lock: all in yaw
-
-
-def _origin_of(element, what: str) -> np.ndarray:
-    origin = element.find("origin")
-    if origin is None:
-        return np.eye(4)
-    xyz = _floats(origin.get("xyz"), 3, f"{what} origin xyz")
-    rpy = _floats(origin.get("rpy"), 3, f"{what} origin rpy")
-    return make_transform(_rpy_matrix(rpy), xyz)
 
 
 def _set_origin(element, T: np.ndarray) -> None:
@@ -195,58 +160,9 @@ def _set_origin(element, T: np.ndarray) -> None:
     origin.set("rpy", " ".join(repr(float(v)) for v in _matrix_rpy(T[:3, :3])))
 
 
-@dataclass(frozen=True)
-class UrdfJoint:
-    """One joint of a URDF.
-
-    Attributes
-    ----------
-    name, type, parent, child : str
-        As in the URDF (``type`` one of revolute, continuous, prismatic, fixed, ...).
-    T_parent_joint : (4, 4) array
-        The joint's origin in its parent link's frame (m).
-    axis : (3,) array
-        Unit axis in the joint frame.
-    lower, upper : float
-        Position limits (rad, or m for a prismatic joint); NaN where the URDF gives none.
-    velocity, effort : float
-        Velocity (rad/s or m/s) and effort (N m or N) limits; NaN where the URDF gives none.
-    """
-
-    name: str
-    type: str
-    parent: str
-    child: str
-    T_parent_joint: np.ndarray
-    axis: np.ndarray
-    lower: float
-    upper: float
-    velocity: float
-    effort: float
-
-    @property
-    def movable(self) -> bool:
-        return self.type in ("revolute", "continuous", "prismatic")
-
-    def motion(self, q: float) -> np.ndarray:
-        """``(4, 4)`` the joint's motion at position ``q`` (rad or m), in the joint frame."""
-        T = np.eye(4)
-        if self.type == "prismatic":
-            T[:3, 3] = self.axis * q
-        elif self.type in ("revolute", "continuous"):
-            x, y, z = self.axis
-            c, s = math.cos(q), math.sin(q)
-            C = 1.0 - c
-            T[:3, :3] = [
-                [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
-            ]
-        return T
-
-
 def read_urdf(path: Path) -> tuple[ET.ElementTree, list[UrdfJoint], list[str]]:
-    """Parse the URDF at ``path``: its tree, its joints in file order, and its link names in file order.
+    """Parse the URDF at ``path``: its tree, its joints in file order (:func:`uvservo.math.urdf.urdf_joints`),
+    and its link names in file order.
 
     Raises ConfigError for a file that is not a URDF or a joint it cannot read.
     """
@@ -258,37 +174,10 @@ def read_urdf(path: Path) -> tuple[ET.ElementTree, list[UrdfJoint], list[str]]:
     if robot.tag != "robot":
         raise ConfigError(f"{path} is not a URDF: its root element is <{robot.tag}>, expected <robot>")
     links = [link.get("name") for link in robot.findall("link")]
-    joints = []
-    for el in robot.findall("joint"):  # the robot's own joints, not those named in <transmission>
-        name = el.get("name")
-        what = f"{path.name}: joint {name!r}"
-        parent, child = el.find("parent"), el.find("child")
-        if parent is None or child is None:
-            raise ConfigError(f"{what} has no <parent> or <child> link")
-        axis_el = el.find("axis")
-        axis = _floats(axis_el.get("xyz") if axis_el is not None else "1 0 0", 3, f"{what} axis")
-        norm = float(np.linalg.norm(axis))
-        jtype = el.get("type", "")
-        if jtype in ("revolute", "continuous", "prismatic"):
-            if norm == 0.0:
-                raise ConfigError(f"{what} has a zero axis")
-            axis = axis / norm
-        limit = el.find("limit")
-
-        def attr(key):
-            if limit is None or limit.get(key) is None:
-                return math.nan
-            try:
-                return float(limit.get(key))
-            except ValueError:
-                raise ConfigError(f"{what}: limit {key} is {limit.get(key)!r}, expected a number") from None
-
-        joints.append(
-            UrdfJoint(
-                name, jtype, parent.get("link"), child.get("link"), _origin_of(el, what), axis,
-                attr("lower"), attr("upper"), attr("velocity"), attr("effort"),
-            )
-        )
+    try:
+        joints = urdf_joints(robot)
+    except ValueError as err:
+        raise ConfigError(f"{path.name}: {err}") from None
     return tree, joints, links
 
 
@@ -296,12 +185,15 @@ def read_urdf(path: Path) -> tuple[ET.ElementTree, list[UrdfJoint], list[str]]:
 class UrdfArm:
     """The chain of a URDF from its root link to the camera, in double precision.
 
+    On top of :class:`uvservo.math.urdf.UrdfChain`'s path: the joints in the order of q, the movable joints
+    not driven (frozen), the base pose and the camera mount.
+
     Attributes
     ----------
     chain : list of UrdfJoint
-        The joints from the root link to ``ee_link``, in order.
+        The joints from the root link to ``ee_link``, in order (:attr:`UrdfChain.path`).
     q_index : (len(chain),) int array
-        For each joint of the chain, its index in the used joints' vector q, or -1 for a fixed one.
+        For each joint of the chain, its index in the used joints' vector q, or -1 for a fixed or frozen one.
     T_world_root, T_ee_cam : (4, 4) arrays
         The base pose and the camera mount.
     frozen : dict
@@ -314,16 +206,17 @@ class UrdfArm:
     T_ee_cam: np.ndarray
     frozen: dict
 
+    def _frames(self, q: np.ndarray):
+        positions = [
+            float(q[k]) if k >= 0 else self.frozen.get(joint.name, 0.0)
+            for joint, k in zip(self.chain, self.q_index.tolist())
+            if joint.movable
+        ]
+        return chain_frames(self.chain, positions, self.T_world_root)
+
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """``(4, 4)`` the end-effector link's pose in the world at joints ``q (n,)``."""
-        T = self.T_world_root.copy()
-        for joint, k in zip(self.chain, self.q_index.tolist()):
-            T = T @ joint.T_parent_joint
-            if k >= 0:
-                T = T @ joint.motion(float(q[k]))
-            elif joint.movable:
-                T = T @ joint.motion(self.frozen.get(joint.name, 0.0))
-        return T
+        return self._frames(q)[0]
 
     def camera_pose(self, q: np.ndarray) -> np.ndarray:
         """``(4, 4)`` the camera's pose ``T_world_cam`` at joints ``q (n,)``."""
@@ -332,41 +225,9 @@ class UrdfArm:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """``(6, n)`` geometric Jacobian of the camera at ``q (n,)``: linear (m/rad) then angular (rad/rad)
         velocity, world frame (PyBullet's ``calculateJacobian`` convention), in double precision."""
-        n = int(self.q_index.max()) + 1
-        T = self.T_world_root.copy()
-        axes, origins, prismatic, cols = [], [], [], []
-        for joint, k in zip(self.chain, self.q_index.tolist()):
-            T = T @ joint.T_parent_joint
-            if k >= 0:
-                axes.append(T[:3, :3] @ joint.axis)
-                origins.append(T[:3, 3].copy())
-                prismatic.append(joint.type == "prismatic")
-                cols.append(k)
-                T = T @ joint.motion(float(q[k]))
-            elif joint.movable:
-                T = T @ joint.motion(self.frozen.get(joint.name, 0.0))
-        p_cam = (T @ self.T_ee_cam)[:3, 3]
-        J = np.zeros((6, n))
-        for z, o, slide, k in zip(axes, origins, prismatic, cols):
-            if slide:
-                J[:3, k] = z
-            else:
-                J[:3, k] = np.cross(z, p_cam - o)
-                J[3:, k] = z
-        return J
-
-
-def _chain_to(joints: list[UrdfJoint], links: list[str], ee_link: str, path: Path) -> list[UrdfJoint]:
-    by_child = {j.child: j for j in joints}
-    chain, link, seen = [], ee_link, set()
-    while link in by_child:
-        if link in seen:
-            raise ConfigError(f"{path.name}: the joints form a loop through link {link!r}")
-        seen.add(link)
-        joint = by_child[link]
-        chain.append(joint)
-        link = joint.parent
-    return chain[::-1]
+        T, axes = self._frames(q)
+        columns = [k for joint, k in zip(self.chain, self.q_index.tolist()) if joint.movable]
+        return point_jacobian(axes, (T @ self.T_ee_cam)[:3, 3], int(self.q_index.max()) + 1, columns)
 
 
 def _leaf_link(joints: list[UrdfJoint], links: list[str]) -> str:
@@ -466,12 +327,7 @@ class PybulletUrdfRobotConfig(ComponentConfig):
         "region = 'full'); by default it is dropped, so only the scene renders",
     )
 
-    @field_validator("camera_translation_m", "camera_rotation_deg", "base_translation_m", "base_rotation_deg")
-    @classmethod
-    def _finite(cls, value):
-        if not all(math.isfinite(v) for v in value):
-            raise ValueError(f"expected finite numbers, got {value}")
-        return value
+    _finite = finite_fields("camera_translation_m", "camera_rotation_deg", "base_translation_m", "base_rotation_deg")
 
     @field_validator("urdf")
     @classmethod
@@ -502,7 +358,10 @@ class _Layout:
         if ee_link not in links:
             raise ConfigError(f"ee_link {ee_link!r} is not a link of {path}; its links: {', '.join(links)}")
         self.ee_link = ee_link
-        chain = _chain_to(joints, links, ee_link, path)
+        try:
+            chain = list(UrdfChain(self.tree.getroot(), ee_link=ee_link).path)
+        except ValueError as err:
+            raise ConfigError(f"{path.name}: {err}") from None
         movable = [j.name for j in joints if j.movable]
         if cfg.joints is not None:
             names = list(cfg.joints)
@@ -641,7 +500,7 @@ class _Layout:
 # ------------------------------------------------------------------ the robot
 
 
-class PybulletUrdfRobot(Robot, SimulatedRobot):
+class PybulletUrdfRobot(JointStateRobot):
     """A URDF arm in PyBullet with an eye-in-hand camera: n joints (6 or 7, or any), velocity commanded.
 
     A :class:`~uvservo.interfaces.Robot` (joint angles, velocity commands of length n) and a
@@ -658,10 +517,8 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         self._arm = layout.arm
         self._names = tuple(layout.names)
         self._n = len(layout.names)
-        self._limits = layout.limits
-        self._lo, self._hi = self._limits[:, 0].tolist(), self._limits[:, 1].tolist()
+        self._init_joints(layout.limits, layout.q_start.copy(), self._names)
         self._velocity = layout.velocity
-        self._q_start = layout.q_start.copy()
         self._world = world()
         self._p = self._world.p
         self._client = self._world.client
@@ -688,14 +545,9 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         torque = self.config.max_joint_torque_nm
         effort = layout.effort if torque is None else np.full(self._n, torque)
         self._forces = np.where(np.isfinite(effort), effort, 100.0).tolist()
-        self._q = self._q_start.copy()
         self._write(self._q)
 
     # ------------------------------------------------------------ properties
-
-    @property
-    def n_joints(self) -> int:
-        return self._n
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -703,24 +555,9 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         return self._names
 
     @property
-    def joint_limits(self) -> np.ndarray:
-        """``(n, 2)`` lower and upper joint limits from the URDF, radians (m for a prismatic joint)."""
-        return self._limits.copy()
-
-    @property
     def velocity_limits(self) -> np.ndarray:
         """``(n,)`` joint speed limits from the URDF, rad/s (inf where it gives none)."""
         return self._velocity.copy()
-
-    @property
-    def q(self) -> np.ndarray:
-        """``(n,)`` current joint positions, radians (a copy)."""
-        return self._q.copy()
-
-    @property
-    def q_start(self) -> np.ndarray:
-        """``(n,)`` the configuration a run starts from, radians."""
-        return self._q_start.copy()
 
     @property
     def T_ee_cam(self) -> np.ndarray:
@@ -745,34 +582,6 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
 
     # ------------------------------------------------------------ motion
 
-    def _joint_vector(self, value, name: str) -> np.ndarray:
-        n = self._n
-        try:
-            v = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a numeric array of shape ({n},), got {value!r}") from None
-        if v.shape != (n,):
-            raise ValueError(
-                f"{name} must have shape ({n},) (one value per joint of {list(self._names)}), got shape {v.shape}"
-            )
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise ValueError(f"{name} must be finite; joint(s) {[self._names[k] for k in bad]} are {v[bad].tolist()}")
-        return v
-
-    def _check_within_limits(self, q: np.ndarray, what: str) -> None:
-        lo, hi = self._limits[:, 0], self._limits[:, 1]
-        bad = np.flatnonzero((q < lo) | (q > hi))
-        if bad.size:
-            parts = []
-            for k in bad:
-                side, lim = ("lower", lo[k]) if q[k] < lo[k] else ("upper", hi[k])
-                parts.append(
-                    f"joint {k + 1} ({self._names[k]}) would reach {q[k]:.6f}, beyond its {side} limit {lim:.6f} rad "
-                    f"({math.degrees(q[k]):.3f} vs {math.degrees(lim):.3f} deg)"
-                )
-            raise JointLimitError(f"{what}: " + "; ".join(parts))
-
     def _check_speed(self, qdot: np.ndarray) -> None:
         if not self.config.enforce_velocity_limits:
             return
@@ -790,9 +599,7 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         Raises ValueError for a wrong shape or non-finite values and
         :class:`~uvservo.errors.JointLimitError` outside the joint limits.
         """
-        q = self._joint_vector(q, "q")
-        self._check_within_limits(q, "reset")
-        self._q = q.copy()
+        self._reset_joints(q)
         self._write(self._q)
 
     def apply_velocity(self, qdot: np.ndarray, dt: float) -> None:
@@ -802,16 +609,7 @@ class PybulletUrdfRobot(Robot, SimulatedRobot):
         :class:`~uvservo.errors.JointLimitError`, without moving, when the step would leave the joint limits or
         a joint's speed exceeds its URDF velocity limit (``enforce_velocity_limits``).
         """
-        qdot = self._joint_vector(qdot, "qdot")
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"dt must be a number of seconds, got {dt!r}") from None
-        if not (math.isfinite(dt) and dt >= 0.0):
-            raise ValueError(f"dt must be finite and >= 0 seconds, got {dt}")
-        q_next = self._q + qdot * dt
-        if not all(lo <= v <= hi for v, lo, hi in zip(q_next.tolist(), self._lo, self._hi)):
-            self._check_within_limits(q_next, "apply_velocity")
+        qdot, dt, q_next = self._step(qdot, dt)
         self._check_speed(qdot)
         if self.config.mode == "kinematic" or dt == 0.0:
             self._q = q_next
