@@ -107,7 +107,8 @@ def main(argv=None) -> None:
                     ms, cpu, points = _median_ms(lambda: extractor.extract(observation), args.repeats)
                     extract_ms.append(ms)
                     extract_cpu.append(cpu)
-                    truth = dict(zip(target.ids.tolist(), project_points(K, T_world_cam, target.transformed(T_world_target))))
+                    projected = project_points(K, T_world_cam, target.transformed(T_world_target))
+                    truth = dict(zip(target.ids.tolist(), projected))
                     if len(points.ids):
                         errors.append(points.xy - np.array([truth[int(i)] for i in points.ids]))
                     found += len(points.ids)

@@ -86,7 +86,8 @@ def facing_pose(target: TagTarget, distance_m: float, rotation_deg=(0.0, 0.0, 0.
 
     With ``rotation_deg`` zero the target's frame has the camera's orientation, so a flat board is seen
     upright from the front; ``rotation_deg`` (scipy ``'xyz'`` Euler angles, degrees) turns the target about
-    its centroid, e.g. ``(-25, -35, 0)`` to show a box's front, right and top faces.
+    its centroid, e.g. ``(45, 35, 0)`` to show a box's front, right and top faces about equally (each at 59 degrees
+    from its normal).
     """
     if not distance_m > 0:
         raise ValueError(f"distance_m must be > 0 metres, got {distance_m}")
