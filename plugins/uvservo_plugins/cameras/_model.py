@@ -10,7 +10,14 @@ from pydantic import Field, ValidationInfo, field_validator
 
 from uvservo.config import ComponentConfig
 from uvservo.interfaces import Camera
-from uvservo.math.distortion import check_monotonic, distort_pixels, image_corner_radius, radial_fold_radius, undistort_pixels
+from uvservo.math.distortion import (
+    check_monotonic,
+    distort_pixels,
+    image_corner_radius,
+    radial_fold_radius,
+    undistort_normalized,
+    undistort_pixels,
+)
 from uvservo.math.projection import intrinsic_matrix
 from uvservo.sim import SimulatedCamera
 
@@ -137,10 +144,9 @@ class LensWarp:
         c = k if canvas_scale is None else int(canvas_scale)
         n = k * m  # samples per 1x pixel, each way
         ii, jj = np.meshgrid((np.arange(n * width) + 0.5) / n, (np.arange(n * height) + 0.5) / n)
-        ideal = undistort_pixels(np.stack([ii, jj], axis=-1).reshape(-1, 2), K, distortion)
-        if not np.isfinite(ideal).all():  # the config's check rules this out
+        u, v = _undistorted_grid(np.asarray(K, dtype=float), tuple(float(d) for d in distortion), ii, jj)
+        if not (np.isfinite(u).all() and np.isfinite(v).all()):  # the config's check rules this out
             raise ValueError(f"distortion {tuple(distortion)} has no inverse at some pixels of the image")
-        u, v = ideal[:, 0].reshape(ii.shape), ideal[:, 1].reshape(ii.shape)
         # two pixels of margin: bilinear sampling reads the neighbours
         x0, y0 = int(np.floor(u.min())) - 2, int(np.floor(v.min())) - 2
         x1, y1 = int(np.ceil(u.max())) + 2, int(np.ceil(v.max())) + 2
@@ -164,29 +170,39 @@ class LensWarp:
         box ``(x0, y0, x1, y1)`` (pixels) can reach, 2 px wider each way and clipped to the image; None when
         it misses the image.
 
-        The box of the distortion of the box's outline, sampled every half pixel: the lens is one-to-one
-        over the image (the config checks it), so the inside of the outline maps inside its image.
+        The box of the distortion of the box's outline, sampled every half pixel or closer: the lens is
+        one-to-one over the image (the config checks it), so the inside of the outline maps inside its image.
         """
-        x0, y0, x1, y1 = (float(b) for b in box)
-        nx, ny = max(2, int(np.ceil(2 * (x1 - x0))) + 1), max(2, int(np.ceil(2 * (y1 - y0))) + 1)
-        xs, ys = np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
+        return self.output_boxes([box])[0]
+
+    def output_boxes(self, boxes) -> list[tuple[int, int, int, int] | None]:
+        """:meth:`output_box` of each of ``boxes (B, 4)``, in one pass."""
+        b = np.asarray(boxes, dtype=float).reshape(-1, 4)
+        if len(b) == 0:
+            return []
+        n = max(2, int(np.ceil(2 * max(float((b[:, 2] - b[:, 0]).max()), float((b[:, 3] - b[:, 1]).max())))) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        xs = b[:, :1] + t * (b[:, 2:3] - b[:, :1])  # (B, n)
+        ys = b[:, 1:2] + t * (b[:, 3:4] - b[:, 1:2])
+        x0, y0, x1, y1 = (np.broadcast_to(b[:, i : i + 1], xs.shape) for i in range(4))
         outline = np.concatenate(
-            [
-                np.column_stack([xs, np.full(nx, y0)]),
-                np.column_stack([xs, np.full(nx, y1)]),
-                np.column_stack([np.full(ny, x0), ys]),
-                np.column_stack([np.full(ny, x1), ys]),
-            ]
-        )
-        uv = distort_pixels(outline, self._K, self._distortion)
-        if not np.isfinite(uv).all():
-            return None
+            [np.stack([xs, y0], -1), np.stack([xs, y1], -1), np.stack([x0, ys], -1), np.stack([x1, ys], -1)], axis=1
+        )  # (B, 4 n, 2)
+        uv = distort_pixels(outline.reshape(-1, 2), self._K, self._distortion).reshape(outline.shape)
         w, h = self.size[0] // self.scale, self.size[1] // self.scale
-        bx0 = max(0, int(np.floor(min(max(uv[:, 0].min(), -3.0), w + 3.0))) - 2)
-        by0 = max(0, int(np.floor(min(max(uv[:, 1].min(), -3.0), h + 3.0))) - 2)
-        bx1 = min(w, int(np.ceil(min(max(uv[:, 0].max(), -3.0), w + 3.0))) + 2)
-        by1 = min(h, int(np.ceil(min(max(uv[:, 1].max(), -3.0), h + 3.0))) + 2)
-        return None if bx1 <= bx0 or by1 <= by0 else (bx0, by0, bx1, by1)
+        with np.errstate(invalid="ignore"):
+            lo, hi = uv.min(axis=1), uv.max(axis=1)  # (B, 2)
+        out: list[tuple[int, int, int, int] | None] = []
+        for (umin, vmin), (umax, vmax) in zip(lo, hi):
+            if not np.isfinite([umin, vmin, umax, vmax]).all():
+                out.append(None)
+                continue
+            bx0 = max(0, int(np.floor(min(max(umin, -3.0), w + 3.0))) - 2)
+            by0 = max(0, int(np.floor(min(max(vmin, -3.0), h + 3.0))) - 2)
+            bx1 = min(w, int(np.ceil(min(max(umax, -3.0), w + 3.0))) + 2)
+            by1 = min(h, int(np.ceil(min(max(vmax, -3.0), h + 3.0))) + 2)
+            out.append(None if bx1 <= bx0 or by1 <= by0 else (bx0, by0, bx1, by1))
+        return out
 
     def apply(self, canvas_image: np.ndarray, boxes=None) -> np.ndarray:
         """The distorted ``(k height, k width)`` uint8 image of the ideal ``canvas_image`` (uint8,
@@ -216,6 +232,29 @@ class LensWarp:
         m = self.oversampling
         # an integer factor: INTER_AREA is the mean of each m x m block, rounded
         return cv2.resize(samples, (samples.shape[1] // m, samples.shape[0] // m), interpolation=cv2.INTER_AREA)
+
+
+def _undistorted_grid(K: np.ndarray, distortion: tuple, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ideal pixels of the distorted pixels ``u, v`` (arrays of one shape).
+
+    A radial lens moves a point along its radius only, by a factor of the
+    distorted radius alone: that factor is solved on 200 001 radii and
+    interpolated (off by less than 1e-8 px, far below the float32 maps'
+    precision), which takes a fraction of the time of solving every pixel.
+    """
+    if distortion[2] != 0.0 or distortion[3] != 0.0:
+        ideal = undistort_pixels(np.stack([u, v], axis=-1).reshape(-1, 2), K, distortion)
+        return ideal[:, 0].reshape(u.shape), ideal[:, 1].reshape(u.shape)
+    x, y = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
+    rd = np.hypot(x, y)
+    radii = np.linspace(0.0, float(rd.max()) * (1 + 1e-9), 200_001)
+    solved = undistort_normalized(np.column_stack([radii, np.zeros_like(radii)]), distortion)[:, 0]
+    scale = np.ones_like(radii)
+    scale[1:] = solved[1:] / radii[1:]
+    s = np.interp(rd, radii, scale)
+    if not np.isfinite(solved).all():
+        s[rd >= radii[~np.isfinite(solved)].min()] = np.nan
+    return K[0, 0] * x * s + K[0, 2], K[1, 1] * y * s + K[1, 2]
 
 
 @lru_cache(maxsize=2)

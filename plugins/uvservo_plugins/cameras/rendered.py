@@ -74,7 +74,7 @@ class RenderedCamera(PinholeModelCamera):
             # only the pixels the lens brings the discs to: each disc's square, 3 px wider than the disc
             # (the anti-aliased rim and the bilinear reads), through the lens
             half = c.marker_radius_px + 3.0
-            boxes = [warp.output_box((u - half, v - half, u + half, v + half)) for u, v in drawn]
+            boxes = warp.output_boxes([(u - half, v - half, u + half, v + half) for u, v in drawn])
             image = warp.apply(canvas, [b for b in boxes if b is not None])
         if c.image_noise_std > 0:
             noisy = image.astype(float) + self._rng.normal(0.0, c.image_noise_std, image.shape)
