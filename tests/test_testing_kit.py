@@ -157,6 +157,50 @@ def test_checker_catches_broken_component(kind, cls, check):
     check(kind, cls.__mro__[1])
 
 
+class SixJointBroyden(Broyden):
+    """Sized for a six-joint arm, whatever reset() is told."""
+
+    def reset(self, n_joints, n_features):
+        super().reset(6, n_features)
+
+
+class SixJointLaw(Proportional):
+    """Speed limits written out for six joints."""
+
+    def velocity(self, s, s_desired, J, J_desired):
+        qdot = super().velocity(s, s_desired, J, J_desired)
+        return np.clip(qdot, -np.full(6, 0.5), np.full(6, 0.5))
+
+
+class SixJointConstrain(Proportional):
+    """Joint limits read as a six-joint arm's."""
+
+    def constrain(self, q, qdot, joint_limits, dt):
+        return super().constrain(q[:6], qdot[:6], joint_limits[:6], dt)
+
+
+@pytest.mark.parametrize(
+    "kind, cls, checks",
+    [
+        (
+            "jacobian_estimators",
+            SixJointBroyden,
+            [testing.check_estimator_recovers_linear_map, testing.check_estimator_reset],
+        ),
+        ("control_laws", SixJointLaw, [testing.check_control_zero_error, testing.check_control_converges_on_linear_plant]),
+        ("control_laws", SixJointConstrain, [testing.check_control_constrain]),
+    ],
+    ids=lambda v: getattr(v, "__name__", None) if isinstance(v, type) else None,
+)
+def test_a_component_that_assumes_six_joints_fails_on_a_redundant_arm(kind, cls, checks):
+    assert testing.JOINT_COUNTS == (6, 7)
+    for check in checks:
+        with pytest.raises(AssertionError, match=rf"^{cls.__name__}: .*\b7\b") as err:
+            check(kind, cls)
+        assert "joints" in str(err.value) or "(7,)" in str(err.value), str(err.value)
+        check(kind, cls.__mro__[1])
+
+
 def test_check_component_runs_every_check():
     testing.check_component("robots", FreeCamera)
     with pytest.raises(AssertionError):

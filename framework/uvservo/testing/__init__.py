@@ -30,7 +30,9 @@ of it are skipped rather than failing again for the same reason.
 The checks by kind are :data:`CHECKS`, keyed by the kinds of
 :data:`uvservo.kinds.KINDS`; they live in :mod:`.common` (every kind),
 :mod:`.robots`, :mod:`.sensing` (cameras, extractors), :mod:`.features`
-and :mod:`.estimation` (estimators, control laws).
+and :mod:`.estimation` (estimators, control laws). The estimator and
+control-law checks run with each number of joints of :data:`JOINT_COUNTS`
+(six, and a redundant arm's seven), so a component that assumes six fails.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from .common import (
     check_unknown_parameter_rejected,
 )
 from .estimation import (
+    JOINT_COUNTS,
     check_analytic_estimator,
     check_control_constrain,
     check_control_converges_on_linear_plant,

@@ -1,6 +1,14 @@
-"""Checks of Jacobian estimators (learning and analytic ones) and of control laws."""
+"""Checks of Jacobian estimators (learning and analytic ones) and of control laws.
+
+Each check runs with every number of joints of :data:`JOINT_COUNTS`: a
+six-joint arm and a redundant seven-joint one (a Panda, an iiwa), so that a
+component that assumes six joints fails. An estimator that gives
+``n_joints`` (a model of one arm) is checked with that number alone.
+"""
 
 from __future__ import annotations
+
+import contextlib
 
 import numpy as np
 
@@ -18,7 +26,29 @@ __all__ = [
     "check_control_converges_on_linear_plant",
     "check_control_rejects_bad_shapes",
     "check_control_constrain",
+    "JOINT_COUNTS",
 ]
+
+#: the numbers of joints the estimator and control-law checks run with: six, and a redundant arm's seven
+JOINT_COUNTS: tuple[int, ...] = (6, 7)
+
+
+def _joint_counts(component) -> tuple[int, ...]:
+    """:data:`JOINT_COUNTS`, or the component's own ``n_joints`` when it gives one."""
+    n = getattr(component, "n_joints", None)
+    return JOINT_COUNTS if n is None else (int(n),)
+
+
+@contextlib.contextmanager
+def _joints(cls, n: int):
+    """An error the component raises in the block, with ``n`` joints, is the check's failure, naming ``n``."""
+    try:
+        yield
+    except AssertionError:
+        raise
+    except Exception as err:  # noqa: BLE001 - any error is the finding
+        arm = " (a redundant arm)" if n > 6 else ""
+        _fail(cls, f"with {n} joints{arm} it raised {type(err).__name__}: {err}")
 
 
 def _linear_plant(M: int, n: int, seed: int):
@@ -29,10 +59,15 @@ def _linear_plant(M: int, n: int, seed: int):
 
 
 def check_estimator_recovers_linear_map(kind: str, cls) -> None:
-    """From samples of ``s = A q + b`` spanning joint space, J tends to A."""
-    n, M = 6, 12
-    A, b, rng = _linear_plant(M, n, 1)
+    """From samples of ``s = A q + b`` spanning joint space, J tends to A (for 6 and 7 joints)."""
     est = _build(cls)
+    for n in _joint_counts(est):
+        with _joints(cls, n):
+            _recovers_linear_map(est, cls, n, 12)
+
+
+def _recovers_linear_map(est, cls, n: int, M: int) -> None:
+    A, b, rng = _linear_plant(M, n, 1)
     est.reset(n, M)
     q = rng.uniform(-0.2, 0.2, n)
     s = A @ q + b
@@ -47,44 +82,54 @@ def check_estimator_recovers_linear_map(kind: str, cls) -> None:
             est.initialize(q, s, A + 0.3 * rng.normal(size=A.shape))
     J = np.asarray(est.jacobian(q))
     if J.shape != (M, n):
-        _fail(cls, f"jacobian() must have shape ({M}, {n}), got {J.shape}")
+        _fail(cls, f"with {n} joints jacobian() must have shape ({M}, {n}), got {J.shape}")
     err = np.linalg.norm(J - A) / np.linalg.norm(A)
     if not err < 1e-2:
-        _fail(cls, f"after 300 samples of a linear map the relative Jacobian error is {err:.3g} (expected < 1e-2)")
+        _fail(
+            cls,
+            f"after 300 samples of a linear map of {n} joints the relative Jacobian error is {err:.3g} "
+            "(expected < 1e-2)",
+        )
 
 
 def check_estimator_reset(kind: str, cls) -> None:
-    """reset() forgets: a second, different map is learnt from scratch."""
-    n, M = 6, 8
+    """reset() forgets: a second, different map is learnt from scratch, also one of another number of joints."""
     est = _build(cls)
-    for seed in (2, 3):
-        A, b, rng = _linear_plant(M, n, seed)
-        est.reset(n, M)
-        q = np.zeros(n)
+    M = 8
+    for n, seed in [(n, seed) for n in _joint_counts(est) for seed in (2, 3)]:
+        with _joints(cls, n):
+            err = _error_after_reset(est, n, M, seed)
+        if not err < 1e-2:
+            _fail(cls, f"after reset({n}, {M}) the estimate of a new map has relative error {err:.3g}")
+
+
+def _error_after_reset(est, n: int, M: int, seed: int) -> float:
+    A, b, rng = _linear_plant(M, n, seed)
+    est.reset(n, M)
+    q = np.zeros(n)
+    est.update(q, A @ q + b)
+    if est.needs_exploration(q):
+        est.initialize(q, A @ q + b, A.copy())
+    for _ in range(100):
+        q = q + rng.normal(scale=0.01, size=n)
         est.update(q, A @ q + b)
         if est.needs_exploration(q):
             est.initialize(q, A @ q + b, A.copy())
-        for _ in range(100):
-            q = q + rng.normal(scale=0.01, size=n)
-            est.update(q, A @ q + b)
-            if est.needs_exploration(q):
-                est.initialize(q, A @ q + b, A.copy())
-        err = np.linalg.norm(est.jacobian(q) - A) / np.linalg.norm(A)
-        if not err < 1e-2:
-            _fail(cls, f"after reset() the estimate of a new map has relative error {err:.3g}")
+    return float(np.linalg.norm(est.jacobian(q) - A) / np.linalg.norm(A))
 
 
 def check_estimator_rejects_bad_shapes(kind: str, cls) -> None:
-    """Mis-shaped samples are a ValueError (6 joints, or the estimator's ``n_joints`` when it gives one)."""
+    """Mis-shaped samples are a ValueError (6 and 7 joints, or the estimator's ``n_joints`` when it gives one)."""
     est = _build(cls)
-    n = int(getattr(est, "n_joints", 6))
-    est.reset(n, 12)
-    for q, s in ((np.zeros(n - 1), np.zeros(12)), (np.zeros(n), np.zeros(11))):
-        try:
-            est.update(q, s)
-        except ValueError:
-            continue
-        _fail(cls, f"accepted a sample with q {q.shape} and s {s.shape} after reset({n}, 12)")
+    for n in _joint_counts(est):
+        with _joints(cls, n):
+            est.reset(n, 12)
+        for q, s in ((np.zeros(n - 1), np.zeros(12)), (np.zeros(n + 1), np.zeros(12)), (np.zeros(n), np.zeros(11))):
+            try:
+                est.update(q, s)
+            except ValueError:
+                continue
+            _fail(cls, f"accepted a sample with q {q.shape} and s {s.shape} after reset({n}, 12)")
 
 
 def check_analytic_estimator(kind: str, cls) -> None:
@@ -92,11 +137,16 @@ def check_analytic_estimator(kind: str, cls) -> None:
     from its samples, and forgets them on reset(): the same samples give the same J in a new instance.
 
     It replaces the learning checks, since it computes J from its model
-    rather than learning a map; it is fed 6 features and 6 joints, or the
+    rather than learning a map; it is fed 6 features and 6 or 7 joints, or the
     estimator's ``n_joints`` when it gives one (a model of one arm).
     """
     first = _build(cls)
-    n, M = int(getattr(first, "n_joints", 6)), 6
+    for n in _joint_counts(first):
+        with _joints(cls, n):
+            _analytic_estimator(first, cls, n, 6)
+
+
+def _analytic_estimator(first, cls, n: int, M: int) -> None:
     rng = np.random.default_rng(8)
     samples = [(rng.uniform(-0.5, 0.5, n), rng.normal(scale=0.1, size=M)) for _ in range(5)]
 
@@ -122,52 +172,64 @@ def check_analytic_estimator(kind: str, cls) -> None:
 
 
 def check_control_zero_error(kind: str, cls) -> None:
-    """No error, no motion."""
+    """No error, no motion (6 and 7 joints)."""
     law = _build(cls)
-    law.reset()
-    A, b, _ = _linear_plant(12, 6, 4)
-    qdot = np.asarray(law.velocity(b, b.copy(), A, A))
-    if qdot.shape != (6,) or not np.allclose(qdot, 0.0, atol=1e-12):
-        _fail(cls, f"zero error gave velocity {qdot}")
+    for n in JOINT_COUNTS:
+        law.reset()
+        A, b, _ = _linear_plant(12, n, 4)
+        with _joints(cls, n):
+            qdot = np.asarray(law.velocity(b, b.copy(), A, A))
+        if qdot.shape != (n,) or not np.allclose(qdot, 0.0, atol=1e-12):
+            _fail(cls, f"zero error with {n} joints gave velocity {qdot}, expected zeros of shape ({n},)")
 
 
 def check_control_converges_on_linear_plant(kind: str, cls) -> None:
-    """With the exact Jacobian of a linear plant the error falls to 1e-3 of its start."""
+    """With the exact Jacobian of a linear plant the error falls to 1e-3 of its start (6 and 7 joints)."""
     law = _build(cls)
-    law.reset()
-    A, b, rng = _linear_plant(12, 6, 5)
-    q_goal = rng.uniform(-0.3, 0.3, 6)
-    s_d = A @ q_goal + b
-    q = np.zeros(6)
-    e0 = np.linalg.norm(A @ q + b - s_d)
-    for _ in range(500):
-        s = A @ q + b
-        qdot = np.asarray(law.velocity(s, s_d, A, A))
-        if qdot.shape != (6,) or not np.all(np.isfinite(qdot)):
-            _fail(cls, f"returned {qdot!r}, expected a finite (6,) vector")
-        q = q + 0.1 * qdot
-    e = np.linalg.norm(A @ q + b - s_d)
-    if not e < 1e-3 * e0:
-        _fail(cls, f"on a linear plant with the exact Jacobian the error went from {e0:.3g} to {e:.3g}")
+    for n in JOINT_COUNTS:
+        law.reset()
+        A, b, rng = _linear_plant(12, n, 5)
+        q_goal = rng.uniform(-0.3, 0.3, n)
+        s_d = A @ q_goal + b
+        q = np.zeros(n)
+        e0 = np.linalg.norm(A @ q + b - s_d)
+        for _ in range(500):
+            s = A @ q + b
+            with _joints(cls, n):
+                qdot = np.asarray(law.velocity(s, s_d, A, A))
+            if qdot.shape != (n,) or not np.all(np.isfinite(qdot)):
+                _fail(cls, f"returned {qdot!r} for a plant of {n} joints, expected a finite ({n},) vector")
+            q = q + 0.1 * qdot
+        e = np.linalg.norm(A @ q + b - s_d)
+        if not e < 1e-3 * e0:
+            _fail(
+                cls, f"on a linear plant of {n} joints with the exact Jacobian the error went from {e0:.3g} to {e:.3g}"
+            )
 
 
 def check_control_rejects_bad_shapes(kind: str, cls) -> None:
     """Mismatched s, s_desired and J are a ValueError."""
     law = _build(cls)
-    A, b, _ = _linear_plant(12, 6, 6)
-    try:
-        law.velocity(b, b[:-1], A, A)
-    except ValueError:
-        return
-    _fail(cls, "accepted s and s_desired of different shapes")
+    for n in JOINT_COUNTS:
+        A, b, _ = _linear_plant(12, n, 6)
+        try:
+            law.velocity(b, b[:-1], A, A)
+        except ValueError:
+            continue
+        _fail(cls, f"accepted s and s_desired of different shapes (J of {n} joints)")
 
 
 def check_control_constrain(kind: str, cls) -> None:
     """``constrain(q, qdot, joint_limits, dt)`` returns a finite ``(n,)`` velocity inside the limits; at a limit,
-    driving further out, it returns one or refuses with JointLimitError."""
+    driving further out, it returns one or refuses with JointLimitError (6 and 7 joints)."""
     law = _build(cls)
-    law.reset()
-    n, dt = 6, 0.1
+    for n in JOINT_COUNTS:
+        law.reset()
+        with _joints(cls, n):
+            _constrain(law, cls, n, 0.1)
+
+
+def _constrain(law, cls, n: int, dt: float) -> None:
     limits = np.tile([-1.0, 1.0], (n, 1))
     qdot = 0.2 * np.linspace(-1.0, 1.0, n) + 0.05
     for q, where in ((np.zeros(n), "inside the limits"), (np.full(n, 0.999), "at the upper limits")):
