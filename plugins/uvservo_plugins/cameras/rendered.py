@@ -26,8 +26,10 @@ from ._model import OutlierConfig, PinholeModelCamera, lens_warp
 __all__ = ["RenderedCamera", "RenderedCameraConfig", "marker_level", "marker_levels"]
 
 _SHIFT = 4  # sub-pixel bits of cv2's drawing: 1/16 px
-_MIN_LEVEL = 40
-_CANVAS_SCALE = 2  # darker markers drown in the detector's threshold and anti-aliasing
+_MIN_LEVEL = 40  # darker markers drown in the detector's threshold and anti-aliasing
+# through a lens the discs are drawn at twice the resolution: their edges stay sharp through the warp's
+# interpolation, so that the grey level of a marker's interior (its id) survives down to 5 px of radius
+_CANVAS_SCALE = 2
 
 
 def marker_level(point_id: int, first_level: int, level_step: int) -> int:
@@ -65,7 +67,15 @@ class RenderedCamera(PinholeModelCamera):
         xy = self._with_outliers(project_points(self.K, T_world_cam, scene.points_world, c.min_depth_m))
         if self._lens is None:
             image = np.zeros((c.image_height_px, c.image_width_px), dtype=np.uint8)
-            _draw_discs(image, xy, levels, c.marker_radius_px, 0, 0)
+            scale = 1 << _SHIFT
+            radius = int(round(c.marker_radius_px * scale))
+            for (u, v), level in zip(xy, levels):
+                if not (np.isfinite(u) and np.isfinite(v)):
+                    continue
+                if -c.marker_radius_px <= u <= c.image_width_px + c.marker_radius_px and -c.marker_radius_px <= v <= c.image_height_px + c.marker_radius_px:
+                    # cv2 pixel centres are at integers; ours at +0.5
+                    centre = (int(round((u - 0.5) * scale)), int(round((v - 0.5) * scale)))
+                    cv2.circle(image, centre, radius, level, thickness=-1, lineType=cv2.LINE_AA, shift=_SHIFT)
         else:
             warp = lens_warp(self.K, self._lens, c.image_width_px, c.image_height_px, canvas_scale=_CANVAS_SCALE)
             x0, y0, _, _ = warp.canvas
@@ -83,11 +93,11 @@ class RenderedCamera(PinholeModelCamera):
 
 
 def _draw_discs(
-    image: np.ndarray, xy: np.ndarray, levels: list[int], radius_px: float, x0: int = 0, y0: int = 0, scale: int = 1
+    image: np.ndarray, xy: np.ndarray, levels: list[int], radius_px: float, x0: int, y0: int, scale: int
 ) -> list[tuple[float, float]]:
-    """Draw the marker discs at pixels ``xy (N, 2)`` of the ideal image into ``image``, whose pixel ``(0, 0)``
-    is the ideal image's ``(x0, y0)`` and which has ``scale`` pixels to one of the ideal image each way;
-    points not finite are skipped. The ``(u, v)`` drawn, pixels of the ideal image."""
+    """Draw the marker discs at pixels ``xy (N, 2)`` of the ideal image into a lens's canvas ``image``, whose
+    pixel ``(0, 0)`` is the ideal image's ``(x0, y0)`` and which has ``scale`` pixels to one of the ideal image
+    each way; points not finite are skipped. The ``(u, v)`` drawn, pixels of the ideal image."""
     drawn = []
     height, width = image.shape
     shift = 1 << _SHIFT
