@@ -152,3 +152,14 @@ def test_an_unwritable_parent_is_refused_with_exit_2(tmp_path, capsys):
         assert "not writable" in capsys.readouterr().err
     finally:
         parent.chmod(0o755)
+
+
+def test_overwrite_replaces_only_an_earlier_run_s_directory(tmp_path, capsys):
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / "notes.txt").write_text("not a run's file\n")
+    (project / "summary.json").write_text("{}")
+    assert main(["run", str(_config(tmp_path)), "--out", str(project), "--overwrite", *QUICK]) == 2
+    err = capsys.readouterr().err
+    assert "replaces only an earlier run's directory" in err and "notes.txt" in err, err
+    assert (project / "notes.txt").read_text() == "not a run's file\n"

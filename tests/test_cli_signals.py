@@ -155,30 +155,35 @@ def test_a_ctrl_c_while_the_command_starts_prints_one_line(monkeypatch, capsys):
     monkeypatch.setattr(cli, "build_parser", interrupted)
     assert cli.main(["list"]) == 1
     captured = capsys.readouterr()
-    assert captured.err == "uvservo: interrupted; nothing was written\n" and captured.out == ""
+    assert captured.err == "uvservo: interrupted while starting; nothing was written\n" and captured.out == ""
 
 
-def _console_light() -> bool:
-    """Whether ``import uvservo.cli`` stays light (the package's own imports lazy)."""
-    code = "import sys, uvservo.cli; print(sum(m.startswith('uvservo.') for m in sys.modules))"
+def test_importing_the_command_line_loads_no_other_uvservo_module():
+    code = "import sys, uvservo.cli; print(sorted(m for m in sys.modules if m.startswith('uvservo')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
-    return int(out.strip() or 99) <= 3
+    assert out.strip() == "['uvservo', 'uvservo.cli']"
 
 
-@pytest.mark.skipif(not _console_light(), reason="import uvservo loads every module eagerly: a Ctrl-C inside that "
-                    "import happens before the command line's code runs")
-@pytest.mark.parametrize("delay_s", [0.05, 0.15, 0.3, 0.6])
-def test_a_ctrl_c_during_the_imports_gives_no_traceback(delay_s):
-    script = Path(sys.executable).with_name("uvservo")
-    cmd = [str(script)] if script.exists() else [sys.executable, "-c", "import sys, uvservo.cli; sys.exit(uvservo.cli.main())"]
-    proc = subprocess.Popen([*cmd, "run", str(CONFIGS / "trifocal_f.toml"), "--set", "run.progress=false"],
+#: what the console script does, after saying it started
+_CONSOLE = "import sys; sys.argv[0] = 'uvservo'; print('up', flush=True); from uvservo.cli import main; sys.exit(main())"
+
+
+@pytest.mark.parametrize("delay_s", [0.04, 0.1, 0.25, 0.6, 1.2])
+def test_a_ctrl_c_during_the_imports_gives_one_line_and_no_traceback(tmp_path, delay_s):
+    proc = subprocess.Popen([sys.executable, "-c", _CONSOLE, "run", str(CONFIGS / "trifocal_f.toml"), "--out",
+                             str(tmp_path / "run"), "--set", "run.progress=false"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == "up\n"
     time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=60)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
-    assert len(err.splitlines()) <= 1, err
-    assert proc.returncode in (1, -signal.SIGINT), err
+    assert len(err.splitlines()) == 1 and err.startswith("uvservo: interrupted"), err
+    assert proc.returncode == 1, err
+    if "nothing was written" in err:
+        assert not (tmp_path / "run").exists()
+    else:  # the run had started: its record is complete
+        assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "interrupted"
 
 
 _LATE = """

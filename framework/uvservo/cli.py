@@ -22,12 +22,31 @@ that a Ctrl-C while the command starts prints one line, not a traceback.
 
 from __future__ import annotations
 
-import argparse
 import os
-import shlex
-import signal
 import sys
-from pathlib import Path
+
+import _signal  # the C module, loaded with the interpreter: ``signal`` itself imports enum, slow to load
+
+#: the first signal that arrived while the console script imported this module (None: none did)
+_EARLY: int | None = None
+
+
+def _early(signum, frame) -> None:
+    global _EARLY
+    _EARLY = _EARLY or signum
+
+
+# Run as the console script (or ``python -m uvservo.cli``), a Ctrl-C during the imports below is noted here
+# and main() ends with one line; imported as a library, signals are left alone.
+if __name__ == "__main__" or os.path.basename(sys.argv[0] if sys.argv else "") == "uvservo":
+    for _name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(_signal, _name):
+            _signal.signal(getattr(_signal, _name), _early)
+
+import argparse  # noqa: E402  (after the handlers: these imports are most of the start-up time)
+import shlex  # noqa: E402
+import signal  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 
@@ -183,12 +202,35 @@ def _cmd_run(args, interrupts) -> int:
             raise ConfigError(f"--save-images takes the number of steps between images, >= 1; got {args.save_images}")
     if args.overwrite and args.out is None:
         raise ConfigError("--overwrite replaces the contents of --out DIR: give --out DIR too")
+    if args.overwrite:
+        _check_replaceable(Path(args.out))
     output = OutputDir(args.out, overwrite=args.overwrite) if args.out else None
     try:
         return _run(args, config, output, interrupts)
     finally:
         if output is not None and not output.committed:
             output.discard()
+
+
+#: what ``uvservo run --out`` and ``uvservo plot`` put in a run's directory
+_RUN_FILES = frozenset({"summary.json", "record.npz", "log.txt", "images", "figures"})
+
+
+def _check_replaceable(out: Path) -> None:
+    """``--overwrite`` replaces an earlier run's directory, never one that holds anything else (a home, a project)."""
+    from uvservo.errors import ConfigError
+
+    try:
+        held = {p.name for p in out.iterdir()} if out.is_dir() and not out.is_symlink() else set()
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot be listed ({err.strerror or err})") from None
+    others = sorted(held - _RUN_FILES)
+    if others:
+        shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+        raise ConfigError(
+            f"--out {out}: --overwrite replaces only an earlier run's directory ({', '.join(sorted(_RUN_FILES))}), "
+            f"and this one also holds {shown}; give a new directory"
+        )
 
 
 def _run(args, config, output, interrupts) -> int:
@@ -355,7 +397,7 @@ class _Interrupts:
             return "interrupted while the results were written; what was written is complete"
         if self.phase == "setup":
             return "interrupted before the run started; nothing was written"
-        return "interrupted; nothing was written"
+        return "interrupted while starting; nothing was written" if self.phase == "starting" else "interrupted"
 
 
 def _cmd_plot(args, interrupts) -> int:
@@ -544,6 +586,10 @@ def main(argv: list[str] | None = None) -> int:
     interrupts = _Interrupts()
     try:
         interrupts.install()
+        if _EARLY is not None:  # arrived while the console script imported this module
+            interrupts.received.append(_EARLY)
+            interrupts.raised = True
+            raise KeyboardInterrupt
         code = _main(argv, interrupts)
     except KeyboardInterrupt:  # a signal outside a run's own handling, or while the command started
         interrupts.hold()

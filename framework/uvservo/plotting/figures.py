@@ -156,7 +156,7 @@ def image_panel(ax, run: RunData, title: str = "image trajectories") -> None:
         _no_data(ax, "no image points recorded")
         return
     ids = a.get("ids", np.arange(points.shape[1]))
-    if len(ids) != points.shape[1]:
+    if len(ids) != points.shape[1] or not np.isfinite(ids).all():
         ids = np.arange(points.shape[1])
     colours = [f"C{i % 10}" for i in range(points.shape[1])]
     for j in range(points.shape[1]):
