@@ -138,3 +138,23 @@ def test_list_follows_the_table_of_kinds(capsys):
     assert main(["list"]) == 0
     headers = [line[:-1] for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")]
     assert headers == [k.kind for k in KINDS]
+
+
+def test_the_study_commands_come_from_uvservo_study_and_only_when_asked_for():
+    import subprocess
+    import sys
+
+    code = ("import contextlib, io, sys, uvservo.cli as c\n"
+            "with contextlib.redirect_stdout(io.StringIO()): c.main(['list'])\n"
+            "print(any(m.startswith('uvservo.study') for m in sys.modules))\n"
+            "with contextlib.redirect_stdout(io.StringIO()) as out: c.main(['--help'])\n"
+            "print(all(n in out.getvalue() for n in ('reproduce', 'compare', 'sweep')))\n"
+            "print('uvservo.study.commands' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["False", "True", "True"], out.stdout + out.stderr
+    from uvservo.cli import build_parser
+    from uvservo.study import commands
+
+    parser = build_parser()
+    for name in ("reproduce", "compare", "sweep"):
+        assert parser.parse_args([name, "x.toml"] if name != "reproduce" else [name]).func.__module__ == commands.__name__

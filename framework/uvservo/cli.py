@@ -18,6 +18,10 @@ after the run ended (while its results are written, or later) are reported
 on standard error and do not change the exit code: the results are always
 complete. This module imports only the standard library at import time, so
 that a Ctrl-C while the command starts prints one line, not a traceback.
+
+``reproduce``, ``compare`` and ``sweep`` are :mod:`uvservo.study.commands`
+(their exit codes are in its docstring); it is imported only when one of
+them, or the list of commands, is asked for.
 """
 
 from __future__ import annotations
@@ -79,7 +83,7 @@ def _silence(stream) -> None:
         pass
 
 
-def _cmd_list(args, interrupts) -> int:
+def _cmd_list(args) -> int:
     from uvservo.kinds import KINDS
     from uvservo.registry import list_components
 
@@ -138,7 +142,7 @@ def _describe_model(model) -> None:
             _say(f"      {'; '.join(p for p in (field.description, *extra) if p)}")
 
 
-def _cmd_describe(args, interrupts) -> int:
+def _cmd_describe(args) -> int:
     from uvservo.config import RunConfig, ScenarioConfig
     from uvservo.errors import ConfigError
     from uvservo.registry import default_registry
@@ -188,7 +192,8 @@ def _recover(witness: _Witness):
     return record
 
 
-def _cmd_run(args, interrupts) -> int:
+def _cmd_run(args) -> int:
+    interrupts = args.interrupts
     from uvservo.config import load_config
     from uvservo.errors import ConfigError
     from uvservo.output import OutputDir
@@ -317,23 +322,6 @@ def _run(args, config, output, interrupts) -> int:
     return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
 
 
-def _check_out(out: Path) -> None:
-    """Make sure ``--out`` can take the results before anything runs (compare, sweep)."""
-    from uvservo.errors import ConfigError
-
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory; give a directory for the results")
-    for parent in out.parents:
-        if parent.exists() and not parent.is_dir():
-            raise ConfigError(f"--out {out}: {parent} is a file, not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ConfigError(f"--out {out}: cannot create the directory ({err.strerror or err})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out {out}: the directory is not writable")
-
-
 class _Interrupts:
     """SIGINT, SIGTERM and SIGHUP as Ctrl-C, once.
 
@@ -397,112 +385,26 @@ class _Interrupts:
             return "interrupted while the results were written; what was written is complete"
         if self.phase == "setup":
             return "interrupted before the run started; nothing was written"
-        return "interrupted while starting; nothing was written" if self.phase == "starting" else "interrupted"
+        if self.phase == "starting":
+            return "interrupted while starting; nothing was written"
+        return f"{self.phase} interrupted"
 
 
-def _cmd_plot(args, interrupts) -> int:
+def _cmd_plot(args) -> int:
     from uvservo.plotting import plot_run
 
-    interrupts.phase = "plotting"
     paths = plot_run(args.run_dir, args.out)
     for path in paths:
         _say(f"wrote {path}")
     return EXIT_CONVERGED
 
 
-def _cmd_reproduce(args, interrupts) -> int:
-    from uvservo.errors import ConfigError
-    from uvservo.reproduce import CONFIGS, reproduce
-
-    configs = Path(args.configs) if args.configs else CONFIGS
-    if not (configs / "trifocal_b.toml").is_file():
-        raise ConfigError(
-            f"reproduce needs the paper's configs (trifocal_b.toml ... trifocal_f.toml) in '{configs}'; "
-            "pass --configs DIR (examples/configs of the uvservo repository)"
-        )
-    rows = reproduce(args.out, args.robot, only=args.only, nu=not args.no_nu, workers=args.workers, configs=configs)
-    if args.update_doc:
-        from uvservo.reproduce import update_doc
-
-        update_doc(args.update_doc, args.robot, rows)
-        print(f"wrote the {args.robot} table into {args.update_doc}")
-    claimed = [r for r in rows if r.paper]
-    print(f"{'experiment':<40} {'status':<16} {'iterations':>10}  {'paper':<10} as in paper")
-    for r in rows:
-        print(f"{r.experiment:<40} {r.status:<16} {r.iterations:>10}  {r.paper or '-':<10} {r.as_in_paper or '-'}")
-    agree = sum(r.as_in_paper == "yes" for r in claimed)
-    print(f"{agree} of {len(claimed)} runs end as the paper reports; table in {Path(args.out) / 'summary.md'}")
-    return EXIT_CONVERGED if agree == len(claimed) else EXIT_NOT_CONVERGED
+#: the commands of this module; the others (reproduce, compare, sweep) are uvservo.study.commands'
+_OWN = ("list", "describe", "run", "plot")
 
 
-def _cmd_compare(args, interrupts) -> int:
-    from uvservo.compare import compare
-
-    out = Path(args.out)
-    _check_out(out)
-    try:
-        rows = compare(
-            args.config, args.vary, out, overrides=args.set, adds=args.add, workers=args.workers,
-            figures=not args.no_figures, command=args.command_line,
-        )
-    except KeyboardInterrupt:
-        print(f"uvservo: interrupted; the variants that finished are in {out / 'variants'}", file=sys.stderr)
-        return EXIT_NOT_CONVERGED
-    width = max(len(r.variant) for r in rows)
-    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (mm)':>12}")
-    for r in rows:
-        print(
-            f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, spec='.3f'):>14} "
-            f"{_fmt(r.rotation_error_deg, spec='.4f'):>15} {_fmt(r.max_retreat_m, spec='.1f', scale=1e3):>12}"
-        )
-    print(f"table in {out / 'summary.md'} and {out / 'summary.csv'}; figures in {out / 'figures'}")
-    return EXIT_COMPONENT_ERROR if any(r.status == "component_error" for r in rows) else EXIT_CONVERGED
-
-
-def _cmd_sweep(args, interrupts) -> int:
-    from uvservo.errors import ConfigError
-    from uvservo.sweep import load_sweep, rerun_trial, run_sweep
-
-    sweep = load_sweep(args.sweep)
-    out = Path(args.out) if args.out else Path("results") / "sweeps" / Path(args.sweep).stem
-    _check_out(out)
-    if args.trial is not None:
-        if args.scheduler or args.dask or args.limit is not None:
-            raise ConfigError("--trial runs one trial here: it takes no --scheduler, --dask or --limit")
-        rerun = rerun_trial(sweep, args.trial, out)
-        row = rerun.row
-        print(f"trial {row['trial']} (index {row['index']}): method {row['method']}, scenario {row['scenario']}, "
-              f"condition {row['condition']}, seed {row['seed']}")
-        print(f"  status          {row['status']}  ({row['reason']})")
-        print(f"  success         {'yes' if row['success'] else 'no: ' + row['failure']}")
-        print(f"  iterations      {row['iterations']}  (exploration episodes: {row['explorations']})")
-        print(f"  record          {rerun.directory}")
-        print(f"  the same run    {rerun.command}")
-        if rerun.stored is None:
-            print(f"  stored row      none in {out / 'trials'} (the sweep has not run this trial there)")
-            return EXIT_CONVERGED
-        if rerun.reproduces:
-            print("  stored row      reproduced: every field but the wall time is identical")
-            return EXIT_CONVERGED
-        print("  stored row      DIFFERS:\n    " + "\n    ".join(rerun.differences))
-        return EXIT_NOT_CONVERGED
-    workers = args.workers if args.workers is not None else ((os.cpu_count() or 1) if args.dask else 8 if args.scheduler else 1)
-    outcome = run_sweep(
-        sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
-        records=args.records, limit=args.limit, figures=not args.no_figures, command=args.command_line,
-    )
-    for s in outcome.statistics:
-        rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
-        print(
-            f"{s['method']:<24} {sweep.condition_label(s['condition']):<28} success {s['success']:>5} / {s['reachable']:<5} "
-            f"reachable = {rate:>8}  (unreachable {s['unreachable']})"
-        )
-    print(f"success: {sweep.spec.criteria.describe()}")
-    print(f"{len(outcome.rows)} of {outcome.total} trials finished; summary in {out / 'summary.md'}, rows in {out / 'trials.csv'}")
-    return EXIT_CONVERGED if outcome.complete else EXIT_NOT_CONVERGED
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(studies: bool = True) -> argparse.ArgumentParser:
+    """The parser of every command; ``studies=False`` leaves out reproduce, compare and sweep (and their imports)."""
     parser = argparse.ArgumentParser(prog="uvservo", description="Uncalibrated visual servoing")
     sub = parser.add_subparsers(dest="command", required=True)
     p_list = sub.add_parser("list", help="list registered components by kind")
@@ -527,52 +429,17 @@ def build_parser() -> argparse.ArgumentParser:
     p_plot.add_argument("run_dir", metavar="RUN_DIR", help="directory holding record.npz and summary.json")
     p_plot.add_argument("--out", metavar="DIR", help="where the PNG and SVG files go (default RUN_DIR/figures)")
     p_plot.set_defaults(func=_cmd_plot)
-    _add_study_commands(sub)
+    if studies:
+        from uvservo.study.commands import add_commands
+
+        add_commands(sub)
     return parser
 
 
-def _add_study_commands(sub) -> None:
-    """reproduce, compare and sweep."""
-    p_rep = sub.add_parser("reproduce", help="run the paper's experiments B-F, write figures and the summary table")
-    p_rep.add_argument("--out", metavar="DIR", default="results", help="results directory (default: results)")
-    p_rep.add_argument("--robot", choices=("kinematic", "pybullet"), default="kinematic",
-                       help="kinematic PUMA 560 with a pinhole camera, or PyBullet with rendered images (default kinematic)")
-    p_rep.add_argument("--only", nargs="+", metavar="KEY", help="run only these experiments (e.g. B F_beta1 nu_broyden)")
-    p_rep.add_argument("--no-nu", action="store_true", help="skip the runs that measure nu for every estimator")
-    p_rep.add_argument("--workers", type=int, default=1, help="experiments run side by side in processes (default 1)")
-    p_rep.add_argument("--configs", metavar="DIR", help="directory of trifocal_[b-f].toml (default: the repository's examples/configs)")
-    p_rep.add_argument("--update-doc", metavar="FILE", help="also write the table into FILE between its markers (docs/reproduction.md)")
-    p_rep.set_defaults(func=_cmd_reproduce)
-    p_cmp = sub.add_parser("compare", help="run a config's scenario once per value (or combination) of --vary; overlaid figures and a table")
-    p_cmp.add_argument("config", help="base pipeline TOML file; its [scenario] is every variant's")
-    p_cmp.add_argument(
-        "--vary", action="append", default=[], metavar="KEY=V1,V2,...",
-        help="a config key and its values, e.g. feature.name=trifocal,image-points or control.beta=0,0.5; "
-        "pipeline=A.toml,B.toml takes whole pipeline files (their components and [run], the base's scenario); "
-        "several --vary run every combination",
-    )
-    p_cmp.add_argument(
-        "--add", action="append", default=[], metavar="KEY=V1,V2,...",
-        help="one more variant per value, not crossed with --vary (e.g. pipeline=examples/configs/pbvs_f.toml)",
-    )
-    p_cmp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key in every variant")
-    p_cmp.add_argument("--out", metavar="DIR", default="results/compare", help="results directory (default: results/compare)")
-    p_cmp.add_argument("--workers", type=int, default=1, help="variants run side by side in processes (default 1)")
-    p_cmp.add_argument("--no-figures", action="store_true", help="write the table and records only")
-    p_cmp.set_defaults(func=_cmd_compare)
-    p_sw = sub.add_parser("sweep", help="run a sweep file: random scenarios x conditions x methods, success rates per method")
-    p_sw.add_argument("sweep", metavar="SWEEP", help="sweep TOML file (docs/sweeps.md)")
-    p_sw.add_argument("--workers", type=int, metavar="N",
-                      help="worker processes (default 1; with --dask local, the number of CPUs)")
-    where = p_sw.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS, e.g. tcp://host:8786")
-    where.add_argument("--dask", choices=("local",), help="run on a Dask LocalCluster of --workers processes")
-    p_sw.add_argument("--out", metavar="DIR", help="results directory (default: results/sweeps/<SWEEP's stem>); a second run resumes")
-    p_sw.add_argument("--records", action="store_true", help="also write every trial's record.npz (the summary is always written)")
-    p_sw.add_argument("--limit", type=int, metavar="N", help="run at most N of the trials not yet finished")
-    p_sw.add_argument("--trial", metavar="ID", help="run the trial ID (e.g. s00012-c0-reference) alone, into DIR/reruns/ID, and compare with its row")
-    p_sw.add_argument("--no-figures", action="store_true", help="write no figures")
-    p_sw.set_defaults(func=_cmd_sweep)
+def _studies_needed(argv: list[str]) -> bool:
+    """Whether ``argv`` may name a study command (or asks for the list of commands): else they are not imported."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first not in _OWN
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -609,16 +476,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv, interrupts) -> int:
-    parser = build_parser()
+    given = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(studies=_studies_needed(given))
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(given)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 after --help
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
-    args.command_line = shlex.join(["uvservo", *(sys.argv[1:] if argv is None else argv)])
+    args.command_line = shlex.join(["uvservo", *given])
+    args.interrupts = interrupts
+    interrupts.phase = args.command
     from uvservo.errors import ConfigError, OutputError, RegistryError
 
     try:
-        return args.func(args, interrupts)
+        return args.func(args)
     except (ConfigError, RegistryError) as err:
         _say(f"uvservo: error: {err}", err=True)
         return EXIT_USAGE
