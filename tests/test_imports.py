@@ -42,13 +42,22 @@ LAYERS = (
     ("uvservo.kinds",),
     ("uvservo.registry", "uvservo.config"),
     ("uvservo.record", "uvservo.output"),
-    ("uvservo.images", "uvservo.plotting"),
+    ("uvservo.images", "uvservo.plotting", "uvservo.video"),
     ("uvservo.servo",),
-    ("uvservo.sim",),
+    ("uvservo.sim", "uvservo.teaching"),
     ("uvservo.pipeline",),
     ("uvservo.study", "uvservo.testing"),
-    ("uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments"),
+    ("uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments", "uvservo.hardware_commands"),
     ("uvservo.cli",),
+)
+#: packages a package never imports although its layer is above them (docs/architecture.md): the studies
+#: run configs through ``uvservo.pipeline`` and read what its records give, never the loop or the
+#: simulation themselves
+NEVER = {"uvservo.study": ("uvservo.sim", "uvservo.servo")}
+#: the harness and the commands, which use the rest of the framework through its public names only
+PUBLIC_ONLY = (
+    "uvservo.study", "uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments",
+    "uvservo.hardware_commands", "uvservo.cli",
 )
 #: the bottom of the component layer: it imports no uvservo module but the errors
 BOTTOM = {"uvservo.component": {"uvservo.errors"}}
@@ -289,6 +298,57 @@ def test_modules_import_only_lower_layers_and_their_own_package(graph):
         if _top(t) != _top(m) and layer.get(_top(t), -1) >= layer.get(_top(m), len(LAYERS))
     ]
     assert not bad, "\n".join(bad)
+
+
+def test_packages_never_import_what_they_must_not(graph):
+    g, _ = graph
+    bad = [
+        f"{m} imports {t}"
+        for package, never in NEVER.items()
+        for m in sorted(g)
+        if _in(m, package)
+        for t in sorted(g[m])
+        if any(_in(t, n) for n in never)
+    ]
+    assert not bad, "\n".join(bad)
+
+
+def private_imports(module: str, path: Path) -> list[str]:
+    """The private modules and names (a part starting with ``_``) of other uvservo packages ``module`` imports."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.ImportFrom) and node.level == 0:
+            dotted, names = node.module or "", [a.name for a in node.names]
+        elif isinstance(node, ast.Import):
+            dotted, names = "", [a.name for a in node.names]
+        else:
+            continue
+        for full in [dotted] if dotted else names:
+            parts = full.split(".")
+            if parts[0] != "uvservo" or _top(full) == _top(module):
+                continue
+            private = [p for p in parts[1:] if p.startswith("_") and not p.startswith("__")]
+            if dotted:
+                private += [n for n in names if n.startswith("_") and not n.startswith("__")]
+            if private:
+                found.append(f"{module}:{node.lineno} imports {full} {private}")
+    return found
+
+
+def test_the_harness_and_commands_use_only_public_names_of_other_packages():
+    modules = framework_modules()
+    bad = [hit for m, path in modules.items() if any(_in(m, p) for p in PUBLIC_ONLY) for hit in private_imports(m, path)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_private_import_scanner_finds_them(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text(
+        "from uvservo.record import _json_default, summary\nimport uvservo.sim._hidden\n"
+        "from uvservo.study._own import x\nfrom uvservo.record import ServoRecord\n"
+    )
+    found = private_imports("uvservo.study.core", path)
+    assert len(found) == 2 and "_json_default" in found[0] and "_hidden" in found[1]
 
 
 def test_architecture_doc_lists_the_layers():
