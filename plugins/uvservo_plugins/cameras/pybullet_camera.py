@@ -76,8 +76,10 @@ class PybulletCameraConfig(PinholeModelConfig):
         "simulator rendering choice: the markers' box is all it draws, so anything else in the world outside it "
         "does not show (the robot has no visual geometry). Its pixels are the whole image's but for "
         "TinyRenderer's rounding, which differs with the projection: about one frame in fifty has a rim pixel of "
-        "a marker drawn otherwise (centroids within 0.04 px). 'full': TinyRenderer draws every pixel of the image "
-        "(its time grows with the pixel count)",
+        "a marker drawn otherwise (centroids within 0.04 px). With a distortion, the box is of the lens's canvas (the "
+        "ideal image that the lens brings into view, larger than the image with barrel distortion), and only the "
+        "pixels the lens brings the box to are warped. 'full': TinyRenderer draws every pixel of the image (the "
+        "canvas, with a distortion; its time grows with the pixel count)",
     )
 
 
