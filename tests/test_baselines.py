@@ -299,8 +299,10 @@ def test_pbvs_with_image_point_features_says_which_feature_it_needs():
     est.reset(6, 12)
     with pytest.raises(ConfigError, match=r"6 pose features .* 'pose' feature; the run has 12"):
         est.update(np.zeros(6), np.zeros(12))
-    rec = run("pbvs_f", "feature.name='image-points'")
-    assert rec.status == "component_error" and "feature.name" in rec.reason
+    # a component finding that its parameters do not fit the run is a ConfigError (exit 2), raised on by the
+    # servo's fault path once the robot is stopped
+    with pytest.raises(ConfigError, match=r"the run has 12 features\. Set feature\.name = \"pose\""):
+        run("pbvs_f", "feature.name='image-points'")
 
 
 def test_a_kinematic_model_of_other_joints_is_named():
