@@ -3,7 +3,12 @@
 Run::
 
     python benchmarks/fault_matrix.py                             # print the table
-    python benchmarks/fault_matrix.py --out docs/reliability.md   # write the doc page
+    python benchmarks/fault_matrix.py --out docs/reliability.md   # write it into the doc page
+
+With ``--out``, only the part between the page's :data:`BEGIN` and :data:`END`
+markers is replaced; the hand-written sections around it (exit codes,
+signals, resume) are kept. A file without the markers is written whole: a
+title, then the markers and the matrix.
 
 Each run is the kinematic ``puma560`` with the ``pinhole`` camera and the
 ``projected`` extractor, the proportional law (gain 0.2, beta 0.5, at most
@@ -26,9 +31,13 @@ import numpy as np
 import uvservo
 from uvservo import Pipeline, RunConfig, ScenarioConfig
 
-__all__ = ["FEATURES", "ESTIMATORS", "FAULTS", "Fault", "Outcome", "run_case", "run_matrix", "doc_page", "main"]
+__all__ = ["FEATURES", "ESTIMATORS", "FAULTS", "Fault", "Outcome", "run_case", "run_matrix", "doc_page", "write_page",
+           "BEGIN", "END", "main"]
 
 COMMAND = "python benchmarks/fault_matrix.py --out docs/reliability.md"
+#: the markers around the generated part of docs/reliability.md
+BEGIN = f"<!-- the fault matrix: written by `{COMMAND}`; edit the text outside these markers -->"
+END = "<!-- end of the fault matrix -->"
 FEATURES = ("trifocal", "epipolar", "homography", "image-points")
 ESTIMATORS = ("least-squares", "robust", "broyden", "rls", "kalman")
 MAX_ITERATIONS = 40
@@ -121,9 +130,9 @@ def run_matrix(features=FEATURES, estimators=ESTIMATORS, faults=FAULTS) -> list[
 
 
 def doc_page(outcomes: list[Outcome]) -> str:
-    """docs/reliability.md: the faults tried, one table of statuses per fault and the checks."""
+    """The generated part of docs/reliability.md: the faults tried, one table of statuses per fault and the checks."""
     lines = [
-        "# Reliability: what is tried and what it gives",
+        "## The fault matrix",
         "",
         f"Written by `{COMMAND}`; `tests/test_fault_matrix.py` runs the same matrix and checks it.",
         "",
@@ -160,28 +169,22 @@ def doc_page(outcomes: list[Outcome]) -> str:
         "`degenerate_geometry` after 0 iterations, never in `converged`.",
         "",
         f"{passed} of {len(outcomes)} runs end in a named status with finite, bounded commands.",
-        "",
-        "## Also tried, by the tests",
-        "",
-        "| what | test | what it gives |",
-        "|---|---|---|",
-        "| random config documents, raw bytes, mutated files and `--set` overrides | `tests/test_config_fuzz.py` "
-        "| a pipeline or a `ConfigError` / `RegistryError` with a message, never another exception |",
-        "| random config documents through `uvservo run` | `tests/test_cli_signals.py` | exit 0, 1, 2 or 3; exit 2 "
-        "with `uvservo: error: ...` and no traceback |",
-        "| SIGINT and SIGTERM at seeded moments to kinematic and PyBullet runs, once or twice | "
-        "`tests/test_cli_signals.py` | exit 1, status `interrupted`, `summary.json` and `record.npz` complete "
-        "and loadable, every per-step array of one length, no temporary file left |",
-        "| Ctrl-C inside the feature computation | `tests/test_cli_signals.py` | per-step arrays of one length, "
-        "the cut step's features NaN |",
-        "| `--out` a file, under a file, or where it cannot be made | `tests/test_cli_signals.py` | exit 2 before "
-        "anything runs |",
-        "| a component raising an ordinary exception, in the loop or at teaching | "
-        "`tests/test_component_error.py` | status `component_error`, the record kept, the traceback in the log "
-        "and `log.txt`, exit 3 |",
-        "",
     ]
     return "\n".join(lines)
+
+
+def write_page(path: Path, generated: str) -> None:
+    """Put ``generated`` between the markers of the page at ``path``, keeping the rest; a new page when it has none."""
+    text = path.read_text() if path.is_file() else ""
+    if BEGIN in text and END in text and text.index(BEGIN) < text.index(END):
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1]
+        page = f"{head}{BEGIN}\n{generated}\n{END}{tail}"
+    else:
+        page = f"# Reliability: what is tried and what it gives\n\n{BEGIN}\n{generated}\n{END}\n"
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(page)
+    tmp.replace(path)
 
 
 def main(argv=None) -> int:
@@ -190,9 +193,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     page = doc_page(run_matrix())
     if args.out:
-        args.out.write_text(page)
+        write_page(args.out, page)
     else:
-        sys.stdout.write(page)
+        sys.stdout.write(page + "\n")
     return 0
 
 

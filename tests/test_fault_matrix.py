@@ -89,3 +89,27 @@ def test_reliability_doc_lists_every_case():
         assert f"## {fault}" in text
     for feature in fm.FEATURES:
         assert f"| {feature} |" in text
+
+
+def test_regenerating_keeps_the_hand_written_sections(tmp_path):
+    page = tmp_path / "reliability.md"
+    page.write_text(f"# title\n\n## Exit codes\n\nby hand\n\n{fm.BEGIN}\nold matrix\n{fm.END}\n\n## After\n\nalso by hand\n")
+    fm.write_page(page, "## new matrix")
+    text = page.read_text()
+    assert text == f"# title\n\n## Exit codes\n\nby hand\n\n{fm.BEGIN}\n## new matrix\n{fm.END}\n\n## After\n\nalso by hand\n"
+    fresh = tmp_path / "new.md"
+    fm.write_page(fresh, "## new matrix")
+    assert fm.BEGIN in fresh.read_text() and "## new matrix" in fresh.read_text()
+
+
+def test_reliability_doc_gives_every_exit_code_and_signal():
+    from uvservo.cli import EXIT_CODES
+
+    text = (ROOT / "docs" / "reliability.md").read_text()
+    assert text.count(fm.BEGIN) == 1 and text.count(fm.END) == 1
+    hand = text.split(fm.BEGIN)[0]
+    for code in EXIT_CODES:
+        assert f"\n| {code} | " in hand, code
+    for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGKILL"):
+        assert name in hand, name
+    assert "## What a resume keys on" in hand
