@@ -162,7 +162,7 @@ def test_a_command_of_the_wrong_length_or_too_fast_is_refused():
         r.apply_velocity(np.zeros(6), 1.0)
     with pytest.raises(ValueError, match=r"finite; joint\(s\) \['panda_joint3'\] are \[nan\]"):
         r.apply_velocity(np.array([0, 0, np.nan, 0, 0, 0, 0]), 1.0)
-    with pytest.raises(JointLimitError, match=r"apply_velocity: joint 4 \(panda_joint4\) would reach .* deg, beyond its"):
+    with pytest.raises(JointLimitError, match=r"apply_velocity: joint 4 \(panda_joint4\) would reach .* deg, beyond"):
         r.apply_velocity(np.array([0, 0, 0, 10.0, 0, 0, 0]), 1.0)
     with pytest.raises(ValueError, match="dt must be finite and >= 0"):
         r.apply_velocity(np.zeros(7), -0.1)
