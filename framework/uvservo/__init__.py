@@ -30,7 +30,7 @@ _PUBLIC = {
     "Observation ImagePoints",
     "uvservo.sim": "Scene RunRecord simulate World",
     "uvservo.errors": "UvservoError ConfigError RegistryError UnknownComponentError ServoFault "
-    "DegenerateGeometryError LostFeaturesError SingularJacobianError UnreachableError JointLimitError OutputError",
+    "DegenerateGeometryError LostFeaturesError SingularJacobianError UnreachableError JointLimitError OutputError ComponentFault",
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names.split()}
 
