@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
+import uvservo
+from uvservo.errors import ConfigError
 from uvservo.interfaces import Camera, Observation
 from uvservo.sim import Scene, SimulatedCamera
 from uvservo_plugins.cameras._timing import CameraTimingConfig, TimedCamera
-from uvservo_plugins.cameras.pinhole import PinholeCamera, PinholeCameraConfig
+from uvservo_plugins.cameras.pinhole import PinholeCamera
+
+CONFIGS = Path(__file__).resolve().parents[1] / "examples" / "configs"
 
 
 class CounterConfig(CameraTimingConfig):
@@ -164,15 +170,7 @@ def test_bad_timing_is_refused_naming_the_field(params, field):
         CounterConfig(**params)
 
 
-# ---------------------------------------------------------------- on the pinhole camera
-
-
-class TimedPinholeConfig(CameraTimingConfig, PinholeCameraConfig):
-    pass
-
-
-class TimedPinhole(TimedCamera, PinholeCamera):
-    Config = TimedPinholeConfig
+# ---------------------------------------------------------------- on the simulated cameras
 
 
 def _scene_mount():
@@ -185,20 +183,51 @@ def _scene_mount():
     return Still()
 
 
+def _untimed(cam):
+    """The camera's own frames without the clock: its render at its mount's pose, as before the timing."""
+    mount = cam._mount
+    return lambda: cam.render(mount.camera_pose(), mount.scene)
+
+
+@pytest.mark.parametrize("name", ["pinhole", "rendered", "pybullet-camera"])
+def test_the_simulated_cameras_take_the_timing(name):
+    cam = uvservo.make("cameras", name, fps=12.5, latency_frames=1, drop_fraction=0.2, freeze_after_frames=7)
+    assert isinstance(cam, TimedCamera) and isinstance(cam.config, CameraTimingConfig)
+    assert (cam.config.fps, cam.config.latency_frames, cam.config.drop_fraction, cam.config.freeze_after_frames) == (
+        12.5, 1, 0.2, 7)
+    with pytest.raises(ConfigError, match=r"camera '.*'\.latency_frames: .*greater than or equal to 0"):
+        uvservo.make("cameras", name, latency_frames=-1)
+
+
 @pytest.mark.parametrize("seed", [0, 11])
 def test_pinhole_with_the_default_timing_is_bit_identical(seed):
-    timed, plain = TimedPinhole(noise_std_px=0.5, outlier_fraction=0.1), PinholeCamera(noise_std_px=0.5, outlier_fraction=0.1)
+    timed = PinholeCamera(noise_std_px=0.5, outlier_fraction=0.1)
+    plain = PinholeCamera(noise_std_px=0.5, outlier_fraction=0.1)
     for cam in (timed, plain):
         cam.attach(_scene_mount())
         cam.reseed(seed)
+    untimed = _untimed(plain)
     for n in range(30):
-        a, b = timed.capture(), plain.capture()
+        a, b = timed.capture(), untimed()
         assert np.array_equal(a.points, b.points, equal_nan=True) and np.array_equal(a.ids, b.ids)
         assert a.timestamp_s == n / 30.0 and b.timestamp_s is None
+    timed.reseed(seed)  # a new run: the clock starts again
+    assert timed.capture().timestamp_s == 0.0
+
+
+def test_rendered_with_the_default_timing_is_bit_identical():
+    timed, plain = (uvservo.make("cameras", "rendered", image_noise_std=2.0, outlier_fraction=0.2) for _ in range(2))
+    for cam in (timed, plain):
+        cam.attach(_scene_mount())
+        cam.reseed(7)
+    untimed = _untimed(plain)
+    for n in range(5):
+        a, b = timed.capture(), untimed()
+        assert np.array_equal(a.image, b.image) and a.timestamp_s == n / 30.0
 
 
 def test_pinhole_latency_delivers_the_earlier_noisy_frames():
-    timed, plain = TimedPinhole(noise_std_px=0.5, latency_frames=2), PinholeCamera(noise_std_px=0.5)
+    timed, plain = PinholeCamera(noise_std_px=0.5, latency_frames=2), PinholeCamera(noise_std_px=0.5)
     for cam in (timed, plain):
         cam.attach(_scene_mount())
         cam.reseed(3)
@@ -206,3 +235,31 @@ def test_pinhole_latency_delivers_the_earlier_noisy_frames():
     b = [plain.capture() for _ in range(8)]
     for n in range(8):
         assert np.array_equal(a[n].points, b[max(0, n - 2)].points)
+        assert a[n].timestamp_s == max(0, n - 2) / 30.0
+
+
+# ---------------------------------------------------------------- the loop's watchdog on a freezing camera
+
+
+def _trifocal_b(*overrides):
+    config = uvservo.load_config(CONFIGS / "trifocal_b.toml", ["run.progress=false", *overrides])
+    pipeline = uvservo.Pipeline.from_config(config)
+    return pipeline, pipeline.run(config.scenario)
+
+
+def test_the_watchdog_stops_a_run_whose_pinhole_camera_freezes():
+    pipeline, live = _trifocal_b("run.watchdog_s=0.5")
+    assert live.status == "converged", live.reason
+    frozen_pipeline, frozen = _trifocal_b("run.watchdog_s=0.5", "camera.freeze_after_frames=5")
+    assert frozen.status == "stale_frames", frozen.reason
+    assert frozen.reason.startswith("teaching:") and "run.watchdog_s = 0.5 s" in frozen.reason
+    # frozen halfway through the loop: the run follows the live one, then stops within two commands (1 s each)
+    halfway = pipeline.camera.frame_index - len(live.q) // 2
+    _, late = _trifocal_b("run.watchdog_s=0.5", f"camera.freeze_after_frames={halfway}")
+    assert late.status == "stale_frames" and not late.reason.startswith("teaching:"), late.reason
+    assert 5 <= len(late.q) < len(live.q) - 5
+    # up to the stop, the frames (the frozen one too) and so the joints are the live run's
+    assert np.array_equal(np.array(late.q), np.array(live.q[: len(late.q)]))
+    # without a watchdog the frozen camera is not noticed
+    _, unwatched = _trifocal_b("camera.freeze_after_frames=5", "run.max_iterations=5")
+    assert unwatched.status != "stale_frames"

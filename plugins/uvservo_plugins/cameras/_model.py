@@ -1,4 +1,4 @@
-"""What the point and image cameras share: the pinhole model, the lens and the seeded noise (not a component)."""
+"""What the point and image cameras share: the pinhole model, the lens, the seeded noise and the clock (not a component)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator
 
-from uvservo.config import ComponentConfig
 from uvservo.interfaces import Camera
 from uvservo.math.distortion import (
     check_monotonic,
@@ -21,10 +20,14 @@ from uvservo.math.distortion import (
 from uvservo.math.projection import intrinsic_matrix
 from uvservo.sim import SimulatedCamera
 
+from ._timing import CameraTimingConfig, TimedCamera
+
 __all__ = ["PinholeModelConfig", "OutlierConfig", "PinholeModelCamera", "LensWarp", "lens_warp"]
 
 
-class PinholeModelConfig(ComponentConfig):
+class PinholeModelConfig(CameraTimingConfig):
+    """The pinhole model and lens of a simulated camera, and its clock and timing faults (:class:`CameraTimingConfig`)."""
+
     focal_length_px: float = Field(800.0, gt=0)
     image_width_px: int = Field(1000, gt=0)
     image_height_px: int = Field(1000, gt=0)
@@ -60,10 +63,13 @@ class OutlierConfig(PinholeModelConfig):
     )
 
 
-class PinholeModelCamera(SimulatedCamera, Camera):
+class PinholeModelCamera(TimedCamera, SimulatedCamera, Camera):
     """``K = [[f, 0, cx], [0, f, cy], [0, 0, 1]]``, image size, and a generator seeded by :meth:`reseed`.
 
-    A simulated camera: :meth:`capture` renders the scene of the world it is attached to.
+    A simulated camera: :meth:`capture` renders the scene of the world it is attached to, as frame ``n`` of
+    a clock at ``fps`` (stamped ``n / fps`` s, counted from the last :meth:`reseed`), with the latency,
+    dropped frames and freezing of its config (:class:`~uvservo_plugins.cameras._timing.TimedCamera`; the
+    defaults draw nothing and change no pixel or point).
     """
 
     Config = PinholeModelConfig
@@ -84,6 +90,7 @@ class PinholeModelCamera(SimulatedCamera, Camera):
         return (self.config.image_width_px, self.config.image_height_px)
 
     def reseed(self, seed: int | None = None) -> None:
+        super().reseed(seed)  # the clock restarts at frame 0, the drops are seeded on their own stream
         self._rng = np.random.default_rng(seed)
         # outliers draw from their own stream: turning them on leaves the pixel noise as it was
         self._outlier_rng = np.random.default_rng(None if seed is None else [seed, 1])
