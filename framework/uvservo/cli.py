@@ -387,7 +387,9 @@ class _Interrupts:
             return "interrupted before the run started; nothing was written"
         if self.phase == "starting":
             return "interrupted while starting; nothing was written"
-        return f"{self.phase} interrupted"
+        if self.phase == "plot":
+            return "interrupted; the figures written before it are complete"
+        return "interrupted"
 
 
 def _cmd_plot(args) -> int:
@@ -484,7 +486,7 @@ def _main(argv, interrupts) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     args.command_line = shlex.join(["uvservo", *given])
     args.interrupts = interrupts
-    interrupts.phase = args.command
+    interrupts.phase = "setup" if args.command == "run" else args.command
     from uvservo.errors import ConfigError, OutputError, RegistryError
 
     try:
