@@ -76,6 +76,13 @@ class ScenarioConfig(_Model):
     centre (``pivot = "camera"``) or about the target centroid
     (``pivot = "target"``), then translate by ``translation_m`` (expressed in
     the initial camera frame; +z points toward the target).
+
+    The target is ``points_m`` (``target = "markers"``) or a tag target placed
+    ``target_distance_m`` ahead of the initial camera. With ``mount =
+    "eye-to-hand"`` the camera stays fixed and the robot carries the target:
+    the same rotation, translation and pivot, in the camera frame, then move
+    the target (about its centroid with ``pivot = "target"``), and a run is
+    evaluated by the target's pose error.
     """
 
     rotation_deg: tuple[float, float, float] = Field(
@@ -95,8 +102,83 @@ class ScenarioConfig(_Model):
     )
     points_m: tuple[tuple[float, float, float], ...] | None = Field(
         default=None,
-        description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set",
+        description="target points (N, 3) in the initial camera frame, metres; default: built-in 6-point set "
+        "(target = 'markers' only)",
     )
+    # ---------------------------------------------------------------- the target
+    target: Literal["markers", "tag-board", "tag-box", "tag-angled"] = Field(
+        "markers",
+        description="what the camera looks at: 'markers', the points of points_m (grey spheres to an image "
+        "camera); 'tag-board' (a flat board of AprilTags), 'tag-box' (tags on three faces of a box) or "
+        "'tag-angled' (two boards hinged like a book), whose points are the tags' corners with the ids "
+        "4 * tag_id + corner",
+    )
+    target_params: dict[str, Any] = Field(
+        default_factory=dict,
+        description="a tag target's own parameters (rows, cols, tag_size_m, box_size_m, faces, fold_deg, "
+        "first_id, dictionary, ...), passed to its builder; empty for the builder's defaults",
+    )
+    target_distance_m: float = Field(
+        0.8,
+        gt=0,
+        le=100,
+        description="a tag target's points' centroid, straight ahead of the initial camera, metres",
+    )
+    target_turn_deg: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0),
+        description="a tag target's orientation in the initial camera frame, scipy 'xyz' Euler angles about its "
+        "centroid, degrees, each in [-180, 180]: zero shows a board upright from the front, (45, 35, 0) a box's "
+        "front, right and top faces about equally",
+    )
+    # ---------------------------------------------------------------- where the camera is
+    mount: Literal["eye-in-hand", "eye-to-hand"] = Field(
+        "eye-in-hand",
+        description="'eye-in-hand': the robot carries the camera and the target stands in the world; "
+        "'eye-to-hand': the camera stands in the world and the robot carries the target in its hand (the frame "
+        "of the robot's camera mount), and rotation_deg, translation_m and pivot move the target instead (see "
+        "docs/lab.md)",
+    )
+    hand_offset_m: float = Field(
+        0.1,
+        gt=0,
+        le=10,
+        description="eye-to-hand, no camera_pose_world: the target's centroid sits this far along the hand "
+        "frame's z axis, metres, and the camera looks back at it along that axis",
+    )
+    camera_pose_world: tuple[tuple[float, float, float], tuple[float, float, float]] | None = Field(
+        None,
+        description="eye-to-hand: the fixed camera's pose in the world (the robot's base frame) as (position in "
+        "metres, scipy 'xyz' Euler angles in degrees); the target is then placed in its view as in eye-in-hand "
+        "and held rigidly by the hand from the start. Default: the camera that sees the target that way with the "
+        "target's centroid hand_offset_m ahead of the hand",
+    )
+
+    @field_validator("target_turn_deg")
+    @classmethod
+    def _check_turn(cls, value):
+        outside = next((a for a in value if not -180.0 <= a <= 180.0), None)
+        if outside is not None:
+            raise ValueError(f"every angle must lie in [-180, 180] degrees; got {outside!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _check_target(self):
+        if self.target == "markers" and self.target_params:
+            raise ValueError(
+                f"target_params ({', '.join(sorted(self.target_params))}) are a tag target's; target is 'markers': "
+                "set target to 'tag-board', 'tag-box' or 'tag-angled', or remove target_params"
+            )
+        if self.target != "markers" and self.points_m is not None:
+            raise ValueError(
+                f"points_m are the markers' points; target is {self.target!r}, whose points are its tags' corners: "
+                "remove points_m or set target = 'markers'"
+            )
+        if self.mount == "eye-in-hand" and self.camera_pose_world is not None:
+            raise ValueError(
+                "camera_pose_world places a camera fixed in the world; mount is 'eye-in-hand', where the robot "
+                "carries it: set mount = 'eye-to-hand' or remove camera_pose_world"
+            )
+        return self
 
     @field_validator("rotation_deg")
     @classmethod

@@ -9,6 +9,7 @@ in view) live here. The simulation wraps the servo loop
 from .evaluation import GroundTruth, RunRecord, max_retreat, path_length_m
 from .interfaces import CameraMount, Scene, SimulatedCamera, SimulatedRobot
 from .run import simulate
+from .targets import ScenarioTarget, scenario_target
 from .world import Goal, World
 
 __all__ = [
@@ -23,4 +24,6 @@ __all__ = [
     "max_retreat",
     "path_length_m",
     "simulate",
+    "ScenarioTarget",
+    "scenario_target",
 ]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -25,10 +25,21 @@ class Scene:
     ----------
     points_world : (N, 3) array, metres
     ids : (N,) int array, stable point identifiers
+    tags : object, optional
+        The tag target whose corners the points are (a
+        ``uvservo_plugins._tags.TagTarget``: its faces' textures and poses),
+        for a camera that draws it; None for marker points.
+    T_world_target : (4, 4) array, optional
+        The rigid target's pose in the world, metres: ``points_world`` are
+        the target's own points (``tags.points`` for a tag target) placed
+        there. Always set with ``tags``; a target the robot carries has it
+        too.
     """
 
     points_world: np.ndarray
     ids: np.ndarray = None  # type: ignore[assignment]
+    tags: Any = None
+    T_world_target: np.ndarray | None = None
 
     def __post_init__(self):
         pts = np.asarray(self.points_world, dtype=float)
@@ -39,6 +50,13 @@ class Scene:
         if ids.shape != (len(pts),):
             raise ValueError(f"Scene.ids must have shape ({len(pts)},), got {ids.shape}")
         object.__setattr__(self, "ids", ids)
+        if self.tags is not None and self.T_world_target is None:
+            raise ValueError("Scene.tags needs Scene.T_world_target, the tag target's pose in the world")
+        if self.T_world_target is not None:
+            T = np.asarray(self.T_world_target, dtype=float)
+            if T.shape != (4, 4) or not np.isfinite(T).all():
+                raise ValueError(f"Scene.T_world_target must be a finite (4, 4) transform, got shape {T.shape}")
+            object.__setattr__(self, "T_world_target", T)
 
 
 class SimulatedRobot(ABC):
@@ -84,6 +102,8 @@ class SimulatedCamera(ABC):
     _mount: CameraMount | None = None
     #: ``(4, 4)`` the true pose of the last capture (ground truth for the simulation's record)
     last_pose: np.ndarray | None = None
+    #: the scene of the last capture (ground truth: where a carried target was)
+    last_scene: Scene | None = None
 
     @abstractmethod
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
@@ -103,4 +123,5 @@ class SimulatedCamera(ABC):
                 f"{type(self).__name__} is not attached to a simulated world: build a uvservo.sim.World(robot, camera, scene) first"
             )
         self.last_pose = pose = mount.camera_pose()
-        return self.render(pose, mount.scene)
+        self.last_scene = scene = mount.scene
+        return self.render(pose, scene)

@@ -48,9 +48,15 @@ def simulate(
     ok, goal = guarded(early, robot, lambda: world.set_scenario(scenario, scene), "teaching", components=components)
     if world.scene is not None:
         truth.target_world = world.scene.points_world
+    carried = world.mount == "eye-to-hand"
+    if carried:
+        truth.mount = "eye-to-hand"
+        truth.target_local = world.carried_target.points
     if not ok:
         return RunRecord.merge(early, truth)
     truth.T_world_cam_desired = goal.T_world_cam_desired
+    if carried:
+        truth.T_world_target_desired = goal.T_world_target_desired
     early.q_start = goal.q_start
     servo.camera.reseed(servo.run_config.seed)
 
@@ -67,6 +73,8 @@ def simulate(
 
     def on_step(k: int, record: ServoRecord) -> None:
         truth.T_world_cam.append(servo.camera.last_pose)  # the pose of the capture the loop just made
+        if carried:  # and where the hand held the target then
+            truth.T_world_target.append(servo.camera.last_scene.T_world_target)
         for observer in observers:
             observer(k, servo, world, record)
 
