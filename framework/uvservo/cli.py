@@ -253,6 +253,16 @@ def _run(args, config, output, interrupts) -> int:
         saver = ImageSaver(output.path("images", directory=True), args.save_images,
                            write=lambda name, data: output.write(f"images/{name}", data))
         observers.append(saver)
+    video = None
+    if args.video:
+        from uvservo.errors import ConfigError
+        from uvservo.video import VideoWriter
+
+        try:
+            video = VideoWriter(args.video)
+        except ValueError as err:
+            raise ConfigError(f"--video {args.video}: {err}") from None
+        observers.append(video)
     _say(f"uvservo run {args.config}")
     for item in args.set:
         _say(f"  --set           {item if item.isprintable() else repr(item)}")
@@ -261,9 +271,11 @@ def _run(args, config, output, interrupts) -> int:
     interrupts.phase = "running"
     try:
         record = pipeline.run(config.scenario, observers=observers)
-    except KeyboardInterrupt:
-        record = _recover(witness)
+    except BaseException as exc:
+        record = _recover(witness) if isinstance(exc, KeyboardInterrupt) else None
         if record is None:
+            if video is not None:
+                video.discard()
             raise
     interrupts.hold()  # a signal from here on is noted: the results are written whole
     interrupts.phase = "writing"
@@ -288,6 +300,11 @@ def _run(args, config, output, interrupts) -> int:
         except OSError as err:  # the swap itself failed: the staged files stay beside the target
             failure = OutputError(f"could not put the results in place at {output.target}: {err.strerror or err}; "
                                   f"they are in {output.staging}", [str(output.target)])
+    if video is not None and failure is None:
+        try:
+            video_path = video.finish()
+        except OutputError as err:
+            failure = err
     interrupts.phase = "done"
     names = ", ".join(f"{k.table}={pipeline.names.get(k.table, '?')}" for k in KINDS)
     _say(f"  pipeline        {names}")
@@ -312,6 +329,8 @@ def _run(args, config, output, interrupts) -> int:
         kept = [p for p in images if (output.target / "images" / p.name).is_file()]
         if kept:
             _say(f"  images          {len(kept)} in {output.target / 'images'}")
+    if video is not None and failure is None:
+        _say(f"  video           {video_path} ({video.frames} frames)")
     if record.status == "component_error":
         _say(f"uvservo: a component raised an unexpected error:\n{(record.traceback or record.reason).rstrip()}", err=True)
     if failure is not None:
@@ -396,6 +415,14 @@ def _cmd_plot(args) -> int:
     from uvservo.plotting import plot_run
 
     paths = plot_run(args.run_dir, args.out)
+    if args.video:
+        from uvservo.errors import ConfigError
+        from uvservo.video import video_from_record
+
+        try:
+            paths.append(video_from_record(args.run_dir, args.video))
+        except (FileNotFoundError, ValueError) as err:
+            raise ConfigError(f"plot --video {args.video}: {err}") from None
     for path in paths:
         _say(f"wrote {path}")
     return EXIT_CONVERGED
@@ -426,15 +453,27 @@ def build_parser(studies: bool = True) -> argparse.ArgumentParser:
         metavar="EVERY",
         help="write the camera's view every EVERY steps (and the last) to DIR/images, detected points and goals drawn",
     )
+    p_run.add_argument(
+        "--video", metavar="FILE", help="write a video of the run (.mp4 or .avi): the image, tracked and goal points, "
+        "their image paths, the error and the iteration, one frame per iteration"
+    )
     p_run.set_defaults(func=_cmd_run)
     p_plot = sub.add_parser("plot", help="draw the figures of a run written by 'uvservo run --out'")
     p_plot.add_argument("run_dir", metavar="RUN_DIR", help="directory holding record.npz and summary.json")
     p_plot.add_argument("--out", metavar="DIR", help="where the PNG and SVG files go (default RUN_DIR/figures)")
+    p_plot.add_argument("--video", metavar="FILE", help="also write a video of the run (.mp4 or .avi), over the "
+                        "images kept with --save-images where there are any")
     p_plot.set_defaults(func=_cmd_plot)
     if studies:
+        from uvservo.hardware_commands import add_commands as add_hardware_commands
         from uvservo.study.commands import add_commands
 
         add_commands(sub)
+        add_hardware_commands(sub)
+        for name in ("teach", "servo"):  # their handlers take the interrupts as an argument
+            command = sub.choices[name]
+            handler = command.get_default("func")
+            command.set_defaults(func=lambda args, handler=handler: handler(args, args.interrupts))
     return parser
 
 
