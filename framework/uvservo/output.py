@@ -121,7 +121,7 @@ def _write(path: Path, data: bytes | str | Callable) -> None:
                 data(f)
             else:
                 f.write(data.encode() if isinstance(data, str) else data)
-        os.replace(tmp, path)  # replaces a link itself, never its target
+        os.replace(tmp, path)  # inside() refused a link at path: the rename puts a new file in place
     except BaseException:
         _unlink_quietly(tmp)
         raise
@@ -142,6 +142,18 @@ def _reason(err: OSError) -> str:
     if err.errno == errno.ELOOP:
         return "it is a symbolic link, which uvservo does not write through"
     return err.strerror or str(err)
+
+
+def _check_replaceable(target: Path, what: str) -> None:
+    """Refuse to replace a directory no results live in: the root, a home, the working directory or one above it, a repository."""
+    real = target.resolve()
+    cwd = Path.cwd().resolve()
+    protected = {Path(real.anchor), Path.home().resolve()}
+    if real in protected or real == cwd or real in cwd.parents or (real / ".git").exists():
+        raise ConfigError(
+            f"{what} {target}: is not a results directory (the root, a home, the working directory or one above it, "
+            "or a repository); replacing it would remove what it holds: give a directory of its own for the results"
+        )
 
 
 def _exchange(a: Path, b: Path) -> bool:
@@ -203,6 +215,8 @@ class OutputDir:
             raise ConfigError(f"{self.what} {t}: cannot create {t.parent} ({err.strerror or err})") from None
         if not os.access(t.parent, os.W_OK | os.X_OK):
             raise ConfigError(f"{self.what} {t}: {t.parent} is not writable")
+        if t.is_dir() and overwrite:
+            _check_replaceable(t, self.what)
         if t.is_dir() and not overwrite:
             held = sorted(p.name for p in t.iterdir())
             if held:
