@@ -211,29 +211,35 @@ class LensWarp:
             out.append(None if bx1 <= bx0 or by1 <= by0 else (bx0, by0, bx1, by1))
         return out
 
-    def apply(self, canvas_image: np.ndarray, boxes=None) -> np.ndarray:
+    def apply(self, canvas_image: np.ndarray, boxes=None, background: int = 0) -> np.ndarray:
         """The distorted ``(k height, k width)`` uint8 image of the ideal ``canvas_image`` (uint8,
-        :attr:`canvas_shape`), background 0.
+        :attr:`canvas_shape`), grey level ``background`` (0 by default, 255 for a white world) wherever the
+        lens brings no pixel of the canvas.
 
         ``boxes``, a list of 1x pixel boxes ``(x0, y0, x1, y1)`` of the distorted image (:meth:`output_box`),
-        warps those pixels only, the rest being background: their pixels are those of the whole warp (each
-        pixel's samples depend on nothing else), and the canvas must be background wherever the lens brings
+        warps those pixels only, the rest being ``background``: their pixels are those of the whole warp (each
+        pixel's samples depend on nothing else), and the canvas must be ``background`` wherever the lens brings
         no box.
         """
         if canvas_image.shape[:2] != self.canvas_shape:
             raise ValueError(f"the canvas image must have shape {self.canvas_shape}, got {canvas_image.shape}")
         if boxes is None:
-            return self._warp(canvas_image, self.map_x, self.map_y)
-        out = np.zeros(self.size[::-1], dtype=np.uint8)
+            return self._warp(canvas_image, self.map_x, self.map_y, background)
+        out = np.full(self.size[::-1], background, dtype=np.uint8)
         k, n = self.scale, self.scale * self.oversampling
         for x0, y0, x1, y1 in boxes:
             out[k * y0 : k * y1, k * x0 : k * x1] = self._warp(
-                canvas_image, self.map_x[n * y0 : n * y1, n * x0 : n * x1], self.map_y[n * y0 : n * y1, n * x0 : n * x1]
+                canvas_image,
+                self.map_x[n * y0 : n * y1, n * x0 : n * x1],
+                self.map_y[n * y0 : n * y1, n * x0 : n * x1],
+                background,
             )
         return out
 
-    def _warp(self, canvas_image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
-        samples = cv2.remap(canvas_image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    def _warp(self, canvas_image: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, background: int = 0) -> np.ndarray:
+        samples = cv2.remap(
+            canvas_image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=int(background)
+        )
         if self.oversampling == 1:
             return samples
         m = self.oversampling

@@ -13,6 +13,16 @@ image is warped as the lens would warp it (``cv2.remap``, as the
 ``rendered`` camera does), at the supersampled resolution, before the blocks
 are averaged; the markers' box is then the box of the canvas around the
 markers.
+
+A scene that carries a tag target (``scene.tags``, a
+:class:`~uvservo_plugins._tags.TagTarget`, at ``scene.T_world_target``) is
+shown as its textured faces instead of marker spheres
+(:meth:`~uvservo_plugins._pybullet_world.World.place_tags`), on
+TinyRenderer's white background, for an extractor such as ``apriltag``; the
+region drawn is then the box of the faces' corners (2 px wider). Through a
+lens, the supersampled canvas box is averaged down to twice the resolution
+(or to 1x at an odd supersampling) before the warp, whose sampling maps are
+then those of the ``rendered`` camera, whatever the supersampling.
 """
 
 from __future__ import annotations
@@ -25,11 +35,18 @@ from pydantic import Field
 from uvservo.interfaces import Observation
 from uvservo.sim import Scene
 
+from .._pybullet_tags import target_box
 from .._pybullet_world import world
 from ._model import PinholeModelCamera, PinholeModelConfig, lens_warp
 from .rendered import marker_levels
 
-__all__ = ["PybulletCamera", "PybulletCameraConfig", "opengl_projection", "opengl_view"]
+__all__ = ["PybulletCamera", "PybulletCameraConfig", "TAG_SUPERSAMPLING", "opengl_projection", "opengl_view"]
+
+#: the supersampling of a tag target when the config leaves it unset: TinyRenderer does not anti-alias, and
+#: an edge a degree off the image's rows moves in whole-pixel steps, so that the apriltag extractor's corners
+#: are up to 0.37 px off the pinhole projection at 4x, 0.25 px at 6x and within 0.2 px at 8x; the render's
+#: time grows with the square (about 45, 100 and 175 ms of CPU for a 2 x 3 board at 1 m, 1000 x 1000)
+TAG_SUPERSAMPLING = 6
 
 _FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # our camera frame (x right, y down, z ahead) -> OpenGL's
 
@@ -58,19 +75,24 @@ class PybulletCameraConfig(PinholeModelConfig):
     first_level: int = Field(250, ge=41, le=254, description="grey level of the marker of id 0 (the brightest)")
     level_step: int = Field(12, ge=1, description="grey-level step down between consecutive ids")
     far_m: float = Field(10.0, gt=0, description="far clipping distance")
-    supersampling: int = Field(
-        1,
+    supersampling: int | None = Field(
+        None,
         ge=1,
-        le=4,
+        le=8,
         description="render at this many times the resolution and average the blocks: TinyRenderer does not "
         "anti-alias, and its flat discs put centroids up to 0.18 px off the projection at 1x, 0.08 px at 2x "
-        "(at the paper's distances; render time grows with the square)",
+        "(at the paper's distances; render time grows with the square). Its edges move in whole-pixel steps: "
+        "a tag target's corners, found by the apriltag extractor, are up to 0.37 px off the pinhole projection "
+        "at 4x, 0.25 px at 6x and within 0.2-0.3 px at 8x (about 45, 100 and 175 ms of CPU a frame for a 2 x 3 "
+        "board at 1 m). 'none' (the default): 1 for marker spheres, 6 for a tag target. Marker spheres through "
+        "a lens take 1..4",
     )
     region: Literal["full", "markers"] = Field(
         "markers",
         description="'markers' (the default): TinyRenderer draws only the box around the projections of the markers "
         "(each marker's cube, widened by 2 px), the rest of the image is background: about 4 ms for the paper's "
-        "target at 1000 x 1000, against 25 ms for the whole image. The whole image is drawn instead when the box "
+        "target at 1000 x 1000, against 25 ms for the whole image; for a tag target, the box of its faces' "
+        "corners, widened by 2 px, and the rest of the image white. The whole image is drawn instead when the box "
         "cannot be trusted or saves little: no marker, a marker corner behind the camera or nearer than "
         "min_depth_m, a pose or point that does not project, a box outside the image, or one over half of it. A "
         "simulator rendering choice: the markers' box is all it draws, so anything else in the world outside it "
@@ -94,7 +116,7 @@ class PybulletCamera(PinholeModelCamera):
         self._world = world()
         # TinyRenderer's pixel centres sit half a pixel off OpenGL's (measured: markers land
         # at +0.5 px in u and -0.5 px in v); shift the principal point to put them back
-        k = c.supersampling
+        k = self._markers_supersampling = 1 if c.supersampling is None else c.supersampling
         K = self.K.copy()
         K[:2] *= k  # the same view at k times the resolution: pixel (i, j) is the block k i.., k j..
         K[0, 2] -= 0.5
@@ -105,9 +127,14 @@ class PybulletCamera(PinholeModelCamera):
 
     def render(self, T_world_cam: np.ndarray, scene: Scene) -> Observation:
         c = self.config
+        tags = getattr(scene, "tags", None)
+        if tags is not None:
+            self._world.place_tags(tags, scene.T_world_target)
+            image = self._draw_tags(T_world_cam)
+            return Observation(image_size=self.image_size, image=image, ids=scene.ids)
         levels = marker_levels(scene.ids, c.first_level, c.level_step, "PyBullet")
         self._world.place_markers(scene.points_world, levels, c.marker_radius_m)
-        k = c.supersampling
+        k = self._markers_supersampling
         if self._lens is not None:
             image = self._draw_distorted(T_world_cam, scene.points_world)
         else:
@@ -117,10 +144,58 @@ class PybulletCamera(PinholeModelCamera):
             image = np.rint(blocks).astype(np.uint8)
         return Observation(image_size=self.image_size, image=image, ids=scene.ids)
 
+    def _draw_tags(self, T_world_cam: np.ndarray) -> np.ndarray:
+        """The ``(height, width)`` image of the placed tag target, white background: the box of its faces'
+        corners (of the lens's canvas, with a distortion) drawn at the supersampled resolution and averaged."""
+        c = self.config
+        k = TAG_SUPERSAMPLING if c.supersampling is None else c.supersampling
+        outline = self._world.tag_outline_world()
+        width, height = c.image_width_px, c.image_height_px
+        if self._lens is None:
+            box = None if c.region == "full" else target_box(self.K, T_world_cam, outline, (width, height), c.min_depth_m, 2)
+            x0, y0, x1, y1 = (0, 0, width, height) if box is None else box
+            image = np.full((height, width), 255, dtype=np.uint8)
+            image[y0:y1, x0:x1] = _block_mean(self._draw_box(T_world_cam, k, (x0, y0, x1, y1)), k)
+            return image
+        # the canvas at twice the resolution keeps the edges sharp through the warp's interpolation
+        canvas_scale = 2 if k % 2 == 0 else 1
+        warp = lens_warp(self.K, self._lens, width, height, canvas_scale=canvas_scale)
+        cx0, cy0, cx1, cy1 = warp.canvas
+        box = None
+        if c.region != "full":
+            K = self.K.copy()
+            K[0, 2] -= cx0
+            K[1, 2] -= cy0
+            inside = target_box(K, T_world_cam, outline, (cx1 - cx0, cy1 - cy0), c.min_depth_m, 2)
+            box = None if inside is None else (inside[0] + cx0, inside[1] + cy0, inside[2] + cx0, inside[3] + cy0)
+        x0, y0, x1, y1 = warp.canvas if box is None else box
+        canvas = np.full(warp.canvas_shape, 255, dtype=np.uint8)
+        s = canvas_scale
+        canvas[s * (y0 - cy0) : s * (y1 - cy0), s * (x0 - cx0) : s * (x1 - cx0)] = _block_mean(
+            self._draw_box(T_world_cam, k, (x0, y0, x1, y1)), k // s
+        )
+        if box is None:
+            return warp.apply(canvas, background=255)
+        # only the pixels the lens brings the box to: the rest of the canvas is white
+        seen = warp.output_box(box)
+        return warp.apply(canvas, [] if seen is None else [seen], background=255)
+
+    def _draw_box(self, T_world_cam: np.ndarray, k: int, box: tuple[int, int, int, int]) -> np.ndarray:
+        """TinyRenderer's ``(k (y1 - y0), k (x1 - x0))`` grey image of the box ``(x0, y0, x1, y1)``, pixels of
+        the pinhole image (or beyond it, on a lens's canvas), at ``k`` times the resolution; white background."""
+        c = self.config
+        x0, y0, x1, y1 = box
+        K = self.K.copy()
+        K[:2] *= k
+        K[0, 2] -= 0.5 + k * x0  # TinyRenderer's pixel centres, as in __init__
+        K[1, 2] += 0.5 - k * y0
+        w, h = k * (x1 - x0), k * (y1 - y0)
+        return self._draw(T_world_cam, w, h, opengl_projection(K, w, h, c.min_depth_m, c.far_m), white=True)
+
     def _draw_ideal(self, T_world_cam: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """The pinhole image at the supersampled resolution: the markers' box, or the whole image."""
         c = self.config
-        k = c.supersampling
+        k = self._markers_supersampling
         box = None if c.region == "full" else self._marker_box(T_world_cam, points_world)
         if box is None:
             image = self._draw(T_world_cam, *self._size_rendered, self._projection)
@@ -140,7 +215,12 @@ class PybulletCamera(PinholeModelCamera):
         """The lens's image at the supersampled resolution: the ideal image drawn on the warp's canvas (the
         markers' box of it, or all of it), then warped (the pixels the lens brings the box to, or all)."""
         c = self.config
-        k = c.supersampling
+        k = self._markers_supersampling
+        if k > 4:
+            raise ValueError(
+                f"pybullet-camera: marker spheres through a lens take supersampling 1..4 (the lens's sampling maps at "
+                f"{k}x would take gigabytes), got {k}; above 4 is for tag targets"
+            )
         warp = lens_warp(self.K, self._lens, c.image_width_px, c.image_height_px, k)
         cx0, cy0, _, _ = warp.canvas
         box = None if c.region == "full" else self._marker_box(T_world_cam, points_world, warp.canvas)
@@ -158,8 +238,10 @@ class PybulletCamera(PinholeModelCamera):
         seen = warp.output_box(box)
         return warp.apply(canvas, [] if seen is None else [seen])
 
-    def _draw(self, T_world_cam: np.ndarray, width: int, height: int, projection: list[float]) -> np.ndarray:
-        """TinyRenderer's ``height x width`` grey image, background 0."""
+    def _draw(
+        self, T_world_cam: np.ndarray, width: int, height: int, projection: list[float], white: bool = False
+    ) -> np.ndarray:
+        """TinyRenderer's ``height x width`` grey image, background 0 (``white``: TinyRenderer's own 255)."""
         w = self._world
         _, _, rgba, _, _ = w.p.getCameraImage(
             width,
@@ -175,6 +257,8 @@ class PybulletCamera(PinholeModelCamera):
             physicsClientId=w.client,
         )
         image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, 0].copy()
+        if white:  # a tag target's white is 255 too: the background stays as TinyRenderer clears it
+            return image
         # TinyRenderer clears to white; markers are at most first_level < 255, and flat (no
         # anti-aliasing), so the background is exactly 255 where no marker is drawn
         image[image == 255] = 0
@@ -229,6 +313,14 @@ class PybulletCamera(PinholeModelCamera):
         if (x1 - x0) * (y1 - y0) > 0.5 * (bx1 - bx0) * (by1 - by0):
             return None  # most of the image: no gain
         return (x0, y0, x1, y1)
+
+
+def _block_mean(image: np.ndarray, k: int) -> np.ndarray:
+    """The mean of each ``k x k`` block of ``image (k h, k w)`` uint8, rounded: ``(h, w)`` uint8."""
+    if k == 1:
+        return image
+    h, w = image.shape[0] // k, image.shape[1] // k
+    return np.rint(image.reshape(h, k, w, k).mean(axis=(1, 3))).astype(np.uint8)
 
 
 #: corners of the cube [-1, 1]^3
