@@ -79,8 +79,15 @@ def test_dropped_and_late_frames_give_longer_periods_within_bounds():
     assert np.isclose(periods, 2 / 30).any() and np.isclose(periods, high).any()
 
 
+class UnstampedCamera(PinholeCamera):
+    """A pinhole camera whose observations carry no timestamp (a camera that gives none)."""
+
+    def capture(self):
+        return dataclasses.replace(super().capture(), timestamp_s=None)
+
+
 def test_continuous_without_timestamps_falls_back_to_dt_and_says_so():
-    record, robot = _run(uvservo.make("camera", "pinhole"), mode="continuous", dt_s=1 / 30, max_iterations=30)
+    record, robot = _run(UnstampedCamera(), mode="continuous", dt_s=1 / 30, max_iterations=30)
     assert "no timestamp" in record.timing
     np.testing.assert_allclose(record.t_s, np.arange(len(record.t_s)) / 30)
     assert {round(p, 12) for p in robot.periods if p > 0} == {round(1 / 30, 12)}

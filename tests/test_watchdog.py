@@ -11,7 +11,7 @@ from uvservo import RunConfig, ScenarioConfig
 from uvservo.servo.limits import StaleFramesError, Watchdog
 from uvservo.sim import simulate
 
-from helpers import make_pipeline
+from helpers import CommandLog, make_pipeline
 
 SCENARIO = ScenarioConfig(translation_m=(0.05, 0.03, -0.04), rotation_deg=(0.0, 0.0, 10.0))
 PinholeCamera = type(uvservo.make("camera", "pinhole"))
@@ -41,7 +41,9 @@ def _run(freeze_after, freeze_at_step=None, **run):
         if k == freeze_at_step:
             camera.freeze_after = camera.frames
 
-    pipeline = make_pipeline(run=RunConfig(progress=False, **run), camera=camera)
+    robot = uvservo.make("robots", "free-camera")
+    _run.log = CommandLog(robot)
+    pipeline = make_pipeline(run=RunConfig(progress=False, **run), camera=camera, robot=robot)
     return simulate(pipeline.servo(), SCENARIO, observers=[freeze])
 
 
@@ -54,12 +56,16 @@ def test_a_camera_that_freezes_in_the_loop_stops_the_run(extra):
     assert "run.watchdog_s = 2.5 s" in record.reason
     # commands of 1 s each (the loop's, or an exploration's at step 0): within three of them the run ends
     assert extra + 1 <= len(record.q) <= extra + 1 + 3
-    assert record.qdot[-1].any() == False  # noqa: E712 - the last step commanded nothing
+    assert not _run.log.commands[-1].any()  # the robot was stopped
+    # the frozen frame was never used as a view: no step after the freeze
+    assert len(record.q) == extra + 1
 
 
-def test_without_a_watchdog_a_frozen_camera_is_not_noticed():
+def test_without_a_watchdog_a_frozen_camera_ends_the_run_after_the_longest_wait():
     record = _run(50, max_iterations=20)
-    assert record.status != "stale_frames"
+    assert record.status == "stale_frames", record.reason
+    assert "without run.watchdog_s, 2 s" in record.reason
+    assert not _run.log.commands[-1].any()
 
 
 def test_a_camera_frozen_at_teaching_stops_teaching():

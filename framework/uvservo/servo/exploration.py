@@ -36,9 +36,12 @@ class Explorer:
         #: displacement of each exploratory motion and frames averaged at each pose (set from the resolved settings)
         self.step_rad = run.exploration_step_rad or 1e-3
         self.frames = run.exploration_frames or 1
+        #: called after every motion (the sensing's :meth:`~uvservo.servo.Sensing.moved`: the next view is
+        #: one captured after the motion ended); None: nothing is told
+        self.on_move: Callable[[], None] | None = None
 
-    def move_to(self, q_target: np.ndarray) -> None:
-        """Drive the joints to ``q_target (n,)`` in one control period."""
+    def move_to(self, q_target: np.ndarray, notify: bool = True) -> None:
+        """Drive the joints to ``q_target (n,)`` in one control period; then :attr:`on_move` unless ``notify`` is False."""
         dq = np.asarray(q_target, dtype=float) - self.robot.q
         if not dq.any():
             return
@@ -56,6 +59,8 @@ class Explorer:
         if self.watchdog is not None:
             self.watchdog.advance(dt)
         self.travel_rad += float(np.abs(dq).sum())
+        if notify and self.on_move is not None:
+            self.on_move()
 
     def check_amplitude(self, amplitude_rad: float, what: str) -> None:
         """Refuse a motion of the servo's own beyond ``run.max_exploration_amplitude_rad`` (SafetyLimitError)."""

@@ -26,6 +26,7 @@ from .blend import goal_jacobian_blend
 from .contracts import command_fault, feature_fault, is_finite_vector
 from .ending import ending_for
 from .exploration import Explorer
+from .latency import LatencyProbe, dither_latency, stable_fraction
 from .limits import Confirmation, MotionLimits, Watchdog
 from .noise import Settings, dither_noise, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
@@ -82,6 +83,9 @@ class Teaching:
     goal_samples: tuple[np.ndarray, np.ndarray] | None = None
     whitening: FeatureWhitening | None = None
     s_desired_loop: np.ndarray | None = None
+    #: the camera's latency and frame period measured at teaching (:meth:`LatencyProbe.as_dict`); None: the camera
+    #: gives no timestamps
+    latency: dict | None = None
 
     def loop_features(self, s: np.ndarray) -> np.ndarray:
         """``s (M,)`` in the loop's coordinates (whitened when noise was measured)."""
@@ -98,6 +102,8 @@ class StartView:
     ids: np.ndarray
     frames: tuple[np.ndarray, ...]
     settings: Settings
+    #: the latency measured (or taken from a recorded teaching); None: measured later, or no timestamps
+    latency: LatencyProbe | None = None
 
 
 class Servo:
@@ -152,6 +158,7 @@ class Servo:
         self.confirm = Confirmation(confirm)
         self.sensing = Sensing(camera, extractor, self.watchdog)
         self.explorer = Explorer(robot, rc, self.limits, self.watchdog)
+        self.explorer.on_move = self.sensing.moved
 
     @property
     def components(self) -> dict[str, Any]:
@@ -179,6 +186,10 @@ class Servo:
             self.watchdog.reset()
         frames = self.sensing.frames(max(rc.noise_frames, 1))
         frame_noise = pixel_noise(frames) if rc.noise_frames >= 2 else 0.0
+        if rc.noise_dither_pairs == 0:
+            self.sensing.start_probe(frames)  # the latency, at the first motion from here
+        else:
+            self.sensing.probe = None
         dithered = self._dither_noise(robust_mean(frames))
         settings = Settings.resolve(rc, _with_pose_noise(frame_noise, dithered), len(frames[0]), frame_noise)
         frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
@@ -194,11 +205,35 @@ class Servo:
             return 0.0
         self.confirm(f"dithered views: {rc.noise_dither_pairs} pairs of opposite joint displacements of about "
                      f"{rc.noise_dither_rad:g} rad (rms) about where the robot stands, and back")
-        d, plus, minus = self.explorer.dither(self.sensing.points, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed)
-        return dither_noise(d, plus, minus, still)
+        sensing = self.sensing
+        stamps: list = []
+        before: list = []
+
+        def capture() -> np.ndarray:
+            before.append(sensing.timestamp_s)  # the last frame used before the motion just made
+            points = sensing.points()
+            stamps.append(sensing.timestamp_s)
+            return points
+
+        d, plus, minus = self.explorer.dither(capture, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed)
+        if sensing.period_s is None or any(t is None for t in stamps + before):
+            return dither_noise(d, plus, minus, still)
+        # the latency that pairs the views with the poses they show (uvservo.servo.latency)
+        views = [v for pair in zip(plus, minus) for v in pair]
+        latency, _, pairs = dither_latency(d, views, stamps, before, sensing.period_s, still)
+        if latency is None:
+            sensing.probe = LatencyProbe(None, sensing.period_s)
+            return dither_noise(d, plus, minus, still)
+        sensing.set_latency(latency)  # the views after the dither's return wait for it
+        sensing.probe = LatencyProbe(latency, sensing.period_s, len(views))
+        if latency == 0:
+            return dither_noise(d, plus, minus, still)
+        keep = [k for k, _, _ in pairs]
+        return dither_noise(d[keep], np.array([p for _, p, _ in pairs]), np.array([m for _, _, m in pairs]), still)
 
     def teach_goal(self, start: StartView) -> Teaching:
         """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
+        self.sensing.moved(by_hand=True)  # the robot was brought here: a view captured after it stood still
         return self._teach_goal(start, self.robot, self.sensing, self.explorer, self.confirm)
 
     def record_goal(self) -> GoalRecording:
@@ -212,6 +247,7 @@ class Servo:
         settings = start.settings
         robot, sensing = RecordingRobot(self.robot), RecordingSensing(self.sensing)
         explorer = Explorer(robot, self.run_config, self.limits, self.watchdog)  # type: ignore[arg-type]
+        explorer.on_move = self.sensing.moved
         explorer.step_rad, explorer.frames = settings.exploration_step_rad, settings.exploration_frames
         # the readings, motions and captures of teach_goal, in its order
         q_desired = robot.q
@@ -233,6 +269,7 @@ class Servo:
             np.array(sensing.lost, dtype=bool), points_desired, np.array(auxiliary).reshape(-1, N, 2),
             np.array([q for q, _ in samples]).reshape(-1, n), np.array([p for _, p in samples]).reshape(-1, N, 2),
             {"frame_noise_px": settings.frame_noise_px, "noise_px": settings.noise_px},
+            _latency_of(self.sensing),
         )
 
     def teaching_from(self, recording: GoalRecording) -> Teaching:
@@ -254,7 +291,14 @@ class Servo:
         points = robust_mean(frames[: settings.teach_frames])
         _check_visible(points, self.sensing.ids, "initial")
         self.explorer.step_rad, self.explorer.frames = settings.exploration_step_rad, settings.exploration_frames
-        start = StartView(self.robot.q, points, self.sensing.ids, tuple(frames), settings)
+        timing = recording.timing or {}
+        latency = None
+        if timing.get("latency_frames") is not None:
+            # measured at the goal's teaching, with the same camera
+            self.sensing.set_latency(int(timing["latency_frames"]))
+            latency = LatencyProbe(int(timing["latency_frames"]), self.sensing.period_s or timing.get("frame_period_s"),
+                                   tuple(timing.get("probe_counts") or ()))
+        start = StartView(self.robot.q, points, self.sensing.ids, tuple(frames), settings, latency)
         robot = ReplayRobot(recording)
         explorer = Explorer(robot, rc)  # type: ignore[arg-type]
         explorer.step_rad, explorer.frames = settings.exploration_step_rad, settings.exploration_frames
@@ -267,6 +311,8 @@ class Servo:
         desired_frames = sensing.frames(settings.teach_frames)
         points_desired = robust_mean(desired_frames)
         _check_visible(points_desired, sensing.ids, "desired")
+        if getattr(sensing, "probe_pending", False):  # no motion at the start: the latency at the goal's first
+            sensing.start_probe(desired_frames)
         baseline = self.run_config.teach_baseline_rad
         if baseline > 0:
             confirm(f"auxiliary teaching views: each of {robot.n_joints} joints by {baseline:g} rad in turn "
@@ -318,6 +364,7 @@ class Servo:
         return Teaching(
             start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
+            _latency_of(self.sensing) if start.latency is None else start.latency.as_dict(),
         )
 
     def _exploration_text(self, what: str) -> str:
@@ -361,6 +408,8 @@ class Servo:
         record.ids, record.s_desired = teaching.ids, teaching.s_desired
         record.noise_px = teaching.settings.noise_px
         record.settings = dataclasses.asdict(teaching.settings)
+        if teaching.latency is not None:
+            record.settings.update(teaching.latency)
         rc = self.run_config
         progress = Progress.on_terminal(rc.max_iterations, rc.progress, teaching.settings.settle_steps)
         ok = False
@@ -420,6 +469,19 @@ class Servo:
             record.timing = f"look-then-move: every command held for run.dt_s = {rc.dt_s:g} s"
         if watchdog is not None:
             watchdog.reset()
+        # the robot was brought to the start: its first view is one captured after it stood still there
+        sensing.history.clear()
+        sensing.moved(by_hand=True)
+        latency = sensing.latency_frames if teaching.latency is not None else 0
+        look_then_move = period is None
+        gain = getattr(getattr(control, "config", None), "gain", None)
+        delay_cap = None
+        if teaching.latency is not None:
+            record.timing += "; " + _latency_text(teaching.latency, look_then_move)
+            if not look_then_move and latency > 0 and isinstance(gain, (int, float)) and gain > 0:
+                delay_cap = stable_fraction(latency) / float(gain)  # the longest period the gain may act over, s
+                record.timing += (f"; commands scaled so that control.gain x period stays within {stable_fraction(latency):.3g} "
+                                  f"(the fraction of the error a command may close with {latency} frames of latency)")
         whitened = teaching.whitening is not None
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
@@ -428,6 +490,8 @@ class Servo:
             t0 = time.perf_counter()
             q = robot.q
             points = sensing.points()
+            if latency:
+                sensing.note_joints(q)
             if period is None:
                 record.t_s.append(k * dt)
             else:
@@ -468,6 +532,8 @@ class Servo:
                 if motion is not None:
                     qdot = motion.command(q, qdot, dt)
                 robot.apply_velocity(qdot, dt)
+                if look_then_move:
+                    sensing.moved()
                 if watchdog is not None:
                     watchdog.advance(dt)
                 record.qdot.append(qdot)
@@ -475,13 +541,15 @@ class Servo:
                 record.step_time_s.append(time.perf_counter() - t0)
                 continue
             s_loop = to_loop(s) if whitened else s
-            estimator.update(q, s_loop)
+            # the joints when the frame was captured: with latency, those of a few readings ago
+            q_seen = sensing.joints_at_capture(q) if latency else q
+            estimator.update(q_seen, s_loop)
             decision = explore.decide(k, enorm, estimator, q, len(record.explorations))
             if decision is not None:
                 if decision == EXPLORE:
                     self.confirm(self._exploration_text(f"an exploration episode at step {k}"))
                     J_r = explorer.jacobian(measure, on_sample=estimator.update)
-                    estimator.initialize(q, s_loop, J_r)
+                    estimator.initialize(q_seen, s_loop, J_r)
                     record.explorations.append(k)
                 else:
                     record.declined_explorations.append(k)
@@ -499,17 +567,40 @@ class Servo:
             qdot = control.velocity(s_loop, target, J, J_d)
             if not is_finite_vector(qdot, n):
                 raise command_fault(qdot, n, self.describe("control"), "velocity", J, J_d, self.describe("estimator"))
+            if delay_cap is not None and dt > delay_cap:
+                qdot = qdot * (delay_cap / dt)
             qdot = control.constrain(q, qdot, limits, dt)
             if not is_finite_vector(qdot, n):
                 raise command_fault(qdot, n, self.describe("control"), "constrain")
             if motion is not None:
                 qdot = motion.command(q, qdot, dt)
             robot.apply_velocity(qdot, dt)
+            if look_then_move:
+                sensing.moved()
             if watchdog is not None:
                 watchdog.advance(dt)
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
+
+
+def _latency_of(sensing: Sensing) -> dict | None:
+    """The latency as the sensing measured it, as a dict; None when the camera gives no timestamps."""
+    if sensing.probe is not None:
+        return sensing.probe.as_dict()
+    if sensing.timestamp_s is None:
+        return None
+    return LatencyProbe(None, sensing.period_s).as_dict()
+
+
+def _latency_text(latency: dict, look_then_move: bool) -> str:
+    frames, period = latency.get("latency_frames"), latency.get("frame_period_s")
+    if frames is None:
+        return "camera latency not measured (the probe's motion did not show in the image); taken as 0"
+    ms = f" ({1e3 * frames * period:.0f} ms)" if period else ""
+    what = ("every view taken after the last command ended" if look_then_move
+            else "each view paired with the joints read when it was captured")
+    return f"camera latency {frames} frames{ms} measured at teaching; repeated frames skipped; {what}"
 
 
 def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:

@@ -52,6 +52,10 @@ class GoalRecording:
     sample_points : (K, N, 2) array, px, their views (averaged frames)
     noise : dict
         ``frame_noise_px`` and ``dither_noise_px`` as measured.
+    timing : dict or None
+        The camera's latency and frame period measured at the goal
+        (:meth:`uvservo.servo.latency.LatencyProbe.as_dict`); None: the camera
+        gave no timestamps.
     """
 
     settings: Settings
@@ -66,6 +70,7 @@ class GoalRecording:
     sample_q: np.ndarray
     sample_points: np.ndarray
     noise: dict
+    timing: dict | None = None
 
 
 class RecordingRobot:
