@@ -70,7 +70,7 @@ TAUGHT_RUN_KEYS = (
 #: component parameters that say where the robot stands or how frames arrive, not what was taught
 NOT_TAUGHT = {
     "robot": ("q_start_rad",),
-    "camera": ("freeze_after_frames", "latency_frames", "drop_fraction"),
+    "camera": ("fps", "freeze_after_frames", "latency_frames", "drop_fraction"),
 }
 #: the roles whose components (name and parameters) are taught; the estimator's name alone is
 _TAUGHT_ROLES = ("robot", "camera", "extractor", "feature")
