@@ -472,13 +472,15 @@ class Servo:
         # the robot was brought to the start: its first view is one captured after it stood still there
         sensing.history.clear()
         sensing.moved(by_hand=True)
-        latency = sensing.latency_frames if teaching.latency is not None else 0
         look_then_move = period is None
+        # continuous: the robot moves while frames travel, so a view is paired with the joints of its capture;
+        # looking then moving, every view is captured after the robot stopped, at the joints read now
+        latency = sensing.latency_frames if teaching.latency is not None and not look_then_move else 0
         gain = getattr(getattr(control, "config", None), "gain", None)
         delay_cap = None
         if teaching.latency is not None:
             record.timing += "; " + _latency_text(teaching.latency, look_then_move)
-            if not look_then_move and latency > 0 and isinstance(gain, (int, float)) and gain > 0:
+            if latency > 0 and isinstance(gain, (int, float)) and gain > 0:
                 delay_cap = stable_fraction(latency) / float(gain)  # the longest period the gain may act over, s
                 record.timing += (f"; commands scaled so that control.gain x period stays within {stable_fraction(latency):.3g} "
                                   f"(the fraction of the error a command may close with {latency} frames of latency)")

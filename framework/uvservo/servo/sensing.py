@@ -236,8 +236,8 @@ class Sensing:
 
     def points(self) -> np.ndarray:
         """Points of one fresh capture, aligned to :attr:`ids`."""
-        if self._probe_still is not None and self._moved and self._probe_armed:
-            return self._probe_points()
+        if self._probe_still is not None and self._moved:
+            return self._probe_points() if self._probe_armed else self._changed_points()
         return self._extracted(self._fresh())
 
     def _probe_points(self) -> np.ndarray:
@@ -255,6 +255,17 @@ class Sensing:
                     self.probe = LatencyProbe(self.latency_frames, period, watched)
                 return xy
         self.probe = LatencyProbe(None, self.period_s, PROBE_FRAMES)
+        return xy
+
+    def _changed_points(self) -> np.ndarray:
+        """The first view after the robot was brought elsewhere by hand while the latency is still unknown: fresh
+        frames until the view differs from the still one (the frames before were captured before it was moved)."""
+        still, threshold = self._probe_still
+        self._moved = False
+        for _ in range(PROBE_FRAMES):
+            xy = self._extracted(self._fresh())
+            if spread_px(xy, still) > threshold:
+                break
         return xy
 
     def _extracted(self, observation: Observation) -> np.ndarray:
