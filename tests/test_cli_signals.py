@@ -158,10 +158,13 @@ def test_a_ctrl_c_while_the_command_starts_prints_one_line(monkeypatch, capsys):
     assert captured.err == "uvservo: interrupted while starting; nothing was written\n" and captured.out == ""
 
 
-def test_importing_the_command_line_loads_no_other_uvservo_module():
+def test_importing_the_command_line_loads_only_its_exit_codes():
     code = "import sys, uvservo.cli; print(sorted(m for m in sys.modules if m.startswith('uvservo')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
-    assert out.strip() == "['uvservo', 'uvservo.cli']"
+    assert out.strip() == "['uvservo', 'uvservo.cli', 'uvservo.exits']"
+    code = "import sys, uvservo.exits; print(sorted(m for m in sys.modules if m.split('.')[0] in ('numpy', 'pydantic')))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout
+    assert out.strip() == "[]", "uvservo.exits must load the standard library alone"
 
 
 #: what the console script does, after saying it started

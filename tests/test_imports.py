@@ -34,7 +34,7 @@ TRANSITIONAL = {
 #: the layers of docs/architecture.md, lowest first: a module imports only modules of lower layers and of
 #: its own top-level package (``uvservo.x`` or ``uvservo.x.*``)
 LAYERS = (
-    ("uvservo.errors",),
+    ("uvservo.errors", "uvservo.exits"),
     ("uvservo.math",),
     ("uvservo.geometry", "uvservo.estimation"),
     ("uvservo.component",),

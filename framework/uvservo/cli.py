@@ -54,33 +54,19 @@ from pathlib import Path  # noqa: E402
 
 __all__ = ["main", "build_parser"]
 
-EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR = 0, 1, 2, 3
-#: the same as :data:`uvservo.output.EXIT_OUTPUT_ERROR`
-EXIT_OUTPUT_ERROR = 4
-#: every exit code a command returns
-EXIT_CODES = (EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR, EXIT_OUTPUT_ERROR)
+from uvservo.exits import (  # noqa: E402  (standard library only)
+    EXIT_CODES,
+    EXIT_COMPONENT_ERROR,
+    EXIT_CONVERGED,
+    EXIT_NOT_CONVERGED,
+    EXIT_OUTPUT_ERROR,
+    EXIT_USAGE,
+    run_exit_code,
+)
+from uvservo.exits import say as _say  # noqa: E402
 
 #: the signals that interrupt a command: Ctrl-C, kill, a closed terminal
 _SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None)
-
-
-def _say(text: str = "", err: bool = False) -> None:
-    """Print a line; a stream that is gone (a closed terminal, a closed pipe) is dropped, not raised."""
-    stream = sys.stderr if err else sys.stdout
-    try:
-        print(text, file=stream, flush=True)
-    except (OSError, ValueError):
-        _silence(stream)
-
-
-def _silence(stream) -> None:
-    try:
-        fd = stream.fileno()
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, fd)  # Python's own flush at exit then writes nowhere instead of failing
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):
-        pass
 
 
 def _cmd_list(args) -> int:
@@ -331,14 +317,7 @@ def _run(args, config, output, interrupts) -> int:
             _say(f"  images          {len(kept)} in {output.target / 'images'}")
     if video is not None and failure is None:
         _say(f"  video           {video_path} ({video.frames} frames)")
-    if record.status == "component_error":
-        _say(f"uvservo: a component raised an unexpected error:\n{(record.traceback or record.reason).rstrip()}", err=True)
-    if failure is not None:
-        _say(f"uvservo: error: {failure}", err=True)
-        return EXIT_OUTPUT_ERROR
-    if record.status == "component_error":
-        return EXIT_COMPONENT_ERROR
-    return EXIT_CONVERGED if record.converged else EXIT_NOT_CONVERGED
+    return run_exit_code(record.status, record.traceback, record.reason, failure)
 
 
 class _Interrupts:

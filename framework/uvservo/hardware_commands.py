@@ -34,7 +34,9 @@ from typing import Any, Callable
 
 __all__ = ["add_commands", "terminal_confirm"]
 
-EXIT_DONE, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR, EXIT_OUTPUT_ERROR = 0, 1, 2, 3, 4
+from uvservo.exits import EXIT_COMPONENT_ERROR, EXIT_NOT_CONVERGED, run_exit_code
+from uvservo.exits import EXIT_CONVERGED as EXIT_DONE
+from uvservo.exits import say as _say
 
 
 def add_commands(subparsers) -> None:
@@ -61,13 +63,6 @@ def _common(p) -> None:
     p.add_argument("--confirm", action="store_true",
                    help="ask on the terminal before every motion the servo starts on its own (no terminal: refuse)")
     p.add_argument("--overwrite", action="store_true", help="replace the contents of an --out directory that holds files")
-
-
-def _say(text: str, err: bool = False) -> None:
-    try:
-        print(text, file=sys.stderr if err else sys.stdout, flush=True)
-    except (OSError, ValueError):
-        pass
 
 
 def terminal_confirm(description: str, stdin=None, stderr=None) -> bool:
@@ -163,48 +158,45 @@ def _hardware_classes():
     from uvservo.component import ComponentConfig
     from uvservo.interfaces import Camera, Robot
 
-    class HardwareRobot(Robot):
-        """A robot reached through its hardware interface alone (joints in, velocities out)."""
+    class Through:
+        """A component that forwards to the simulated one it wraps, through the interface alone."""
 
         Config = ComponentConfig
 
-        def __init__(self, robot):
+        def __init__(self, inner):
             super().__init__()
-            self._robot = robot
+            self._inner = inner
+
+    class HardwareRobot(Through, Robot):
+        """A robot reached through its hardware interface alone (joints in, velocities out)."""
 
         @property
         def n_joints(self):
-            return self._robot.n_joints
+            return self._inner.n_joints
 
         @property
         def joint_limits(self):
-            return self._robot.joint_limits
+            return self._inner.joint_limits
 
         @property
         def q(self):
-            return self._robot.q
+            return self._inner.q
 
         def apply_velocity(self, qdot, dt):
-            self._robot.apply_velocity(qdot, dt)
+            self._inner.apply_velocity(qdot, dt)
 
         def stop(self):
-            self._robot.stop()
+            self._inner.stop()
 
-    class HardwareCamera(Camera):
+    class HardwareCamera(Through, Camera):
         """A camera reached through capture alone."""
-
-        Config = ComponentConfig
-
-        def __init__(self, camera):
-            super().__init__()
-            self._camera = camera
 
         @property
         def image_size(self):
-            return self._camera.image_size
+            return self._inner.image_size
 
         def capture(self):
-            return self._camera.capture()
+            return self._inner.capture()
 
     return HardwareRobot, HardwareCamera
 
@@ -304,9 +296,4 @@ def cmd_servo(args, interrupts=None) -> int:
     _say(f"  feature error   {'n/a' if error is None else format(error, '.3e')}")
     _say(f"  timing          {summary['timing']}")
     _say(f"  wrote           {output.target}")
-    if record.status == "component_error":
-        _say(f"uvservo: a component raised an unexpected error:\n{(record.traceback or record.reason).rstrip()}", err=True)
-    if failure is not None:
-        _say(f"uvservo: error: {failure}", err=True)
-        return EXIT_OUTPUT_ERROR
-    return _exit_of(record.status)
+    return run_exit_code(record.status, record.traceback, record.reason, failure)

@@ -30,11 +30,10 @@ from pathlib import Path
 from typing import Callable
 
 from uvservo.errors import ConfigError, OutputError
+from uvservo.exits import EXIT_OUTPUT_ERROR  # the exit code of a command whose results could not all be written
 
 __all__ = ["EXIT_OUTPUT_ERROR", "OutputDir", "write_file", "inside", "clean_stale"]
 
-#: Exit code of a command whose results could not all be written.
-EXIT_OUTPUT_ERROR = 4
 
 _STAGING = ".partial"
 _OLD = ".replaced"
