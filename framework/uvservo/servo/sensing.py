@@ -11,7 +11,9 @@ A camera whose observations carry timestamps is judged by them:
   used has a timestamp at least ``L - 1/2`` frame periods after the first
   new timestamp seen after the motion;
 - waiting is bounded: no usable frame within ``run.watchdog_s`` seconds of
-  frames (2 s without a watchdog) ends the run as ``stale_frames``.
+  frames ends the run as ``stale_frames``; without a watchdog, after 2 s
+  of frames the frame at hand is used as it is (a frozen camera is then
+  not noticed, as ``run.watchdog_s = "none"`` says).
 
 Frames without a timestamp cannot be judged: each capture is used as it
 comes, exactly as before timestamps existed.
@@ -104,6 +106,8 @@ class Sensing:
         self.history = JointHistory()
         #: captures not used: their timestamp repeated the last one, or they were captured before a motion ended
         self.skipped = 0
+        #: frames used although stale, after the longest wait, for want of a watchdog
+        self.stale_used = 0
         self._last_ts: float | None = None  # the timestamp of the last frame used
         self._prev_capture_ts: float | None = None
         self._moved = False
@@ -220,8 +224,10 @@ class Sensing:
             frames_s = waited * (self.period_s or 1.0 / _FALLBACK_RATE_HZ)
             limit = self.max_wait_s
             if max(frames_s, time.monotonic() - started) > limit:
-                where = ("run.watchdog_s = " if self.watchdog is not None and self.watchdog.limit_s is not None
-                         else "the longest wait for a fresh frame without run.watchdog_s, ")
+                if self.watchdog is None or self.watchdog.limit_s is None:
+                    self.stale_used += 1
+                    break  # no watchdog asked for: the frame is used as it is, as a camera without timestamps
+                where = "run.watchdog_s = "
                 raise StaleFramesError(
                     f"no fresh frame in {waited} captures ({frames_s:.3g} s of frames"
                     f"{'' if self.period_s else ' counted at up to ' + format(_FALLBACK_RATE_HZ, 'g') + ' Hz'}): "
