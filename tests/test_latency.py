@@ -148,3 +148,23 @@ def test_the_gain_allowed_under_latency_follows_the_delays_stability_bound():
             for _ in range(4000):
                 e.append(e[-1] - gain * e[-1 - L])
             assert (abs(e[-1]) < 1e-3) == stable, (L, gain)
+
+
+def test_a_teaching_recorded_at_the_goal_carries_the_latency_to_later_runs():
+    from uvservo.sim import World
+
+    config = uvservo.load_config(REFERENCE, ["run.progress=false", "camera.latency_frames=2", *CONTINUOUS])
+    servo = uvservo.Pipeline.from_config(config).servo()
+    world = World(servo.robot, servo.camera)
+    goal = world.set_scenario(config.scenario)
+    servo.camera.reseed(config.run.seed)
+    world.place(goal.q_desired)
+    recording = servo.record_goal()
+    assert recording.timing["latency_frames"] == 2
+    assert recording.timing["frame_period_s"] == pytest.approx(1 / 30)
+    world.place(goal.q_start)
+    teaching = servo.teaching_from(recording)
+    assert teaching.latency["latency_frames"] == 2 and servo.sensing.latency_frames == 2
+    record = servo.run(teaching)
+    assert record.status == "converged", record.reason
+    assert record.settings["latency_frames"] == 2 and "camera latency 2 frames" in record.timing

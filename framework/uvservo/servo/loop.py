@@ -286,12 +286,18 @@ class Servo:
         self.explorer.travel_rad = 0.0
         if self.watchdog is not None:
             self.watchdog.reset()
+        timing = recording.timing or {}
+        if timing.get("latency_frames"):
+            # the latency measured at the goal: the arm was just brought here, and the first frames may show
+            # where it stood before
+            self.sensing.set_latency(int(timing["latency_frames"]))
+            self.sensing.points()
+            self.sensing.moved(by_hand=True)
         frames = self.sensing.frames(max(rc.noise_frames, 1))
         frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
         points = robust_mean(frames[: settings.teach_frames])
         _check_visible(points, self.sensing.ids, "initial")
         self.explorer.step_rad, self.explorer.frames = settings.exploration_step_rad, settings.exploration_frames
-        timing = recording.timing or {}
         latency = None
         if timing.get("latency_frames") is not None:
             # measured at the goal's teaching, with the same camera
