@@ -51,7 +51,8 @@ def test_the_cameras_default_timing_runs_exactly_as_frames_without_timestamps(se
 @pytest.mark.parametrize("latency", [0, 1, 2, 3])
 @pytest.mark.parametrize("noise", [0.0, 0.5])
 def test_the_latency_is_measured_at_teaching(latency, noise):
-    record, servo = _run(TRIFOCAL_B, [f"camera.latency_frames={latency}", f"camera.noise_std_px={noise}", "run.max_iterations=1"])
+    sets = [f"camera.latency_frames={latency}", f"camera.noise_std_px={noise}", "run.max_iterations=1"]
+    record, servo = _run(TRIFOCAL_B, sets)
     assert record.settings["latency_frames"] == latency, record.timing
     assert record.settings["frame_period_s"] == pytest.approx(1 / 30)
     assert record.settings["latency_s"] == pytest.approx(latency / 30)
@@ -60,7 +61,8 @@ def test_the_latency_is_measured_at_teaching(latency, noise):
 
 @pytest.mark.parametrize("latency", [0, 2])
 def test_without_dithered_views_the_latency_is_measured_at_the_first_motion(latency):
-    record, _ = _run(TRIFOCAL_B, [f"camera.latency_frames={latency}", "run.noise_dither_pairs=0", "run.max_iterations=1"])
+    sets = [f"camera.latency_frames={latency}", "run.noise_dither_pairs=0", "run.max_iterations=1"]
+    record, _ = _run(TRIFOCAL_B, sets)
     assert record.settings["latency_frames"] == latency, record.timing
 
 
@@ -114,8 +116,8 @@ class StampedBroyden(Broyden):
 def test_a_repeated_frame_is_never_taken_as_a_new_sample(seed):
     camera = uvservo.make("cameras", "pinhole", drop_fraction=0.4)
     estimator = StampedBroyden()
-    pipeline = make_pipeline(run=RunConfig(progress=False, max_iterations=80, mode="continuous", dt_s=1 / 30, seed=seed),
-                             camera=camera, estimator=estimator, control_params={"gain": 6.0, "beta": 0.5})
+    run = RunConfig(progress=False, max_iterations=80, mode="continuous", dt_s=1 / 30, seed=seed)
+    pipeline = make_pipeline(run=run, camera=camera, estimator=estimator, control_params={"gain": 6.0, "beta": 0.5})
     servo = pipeline.servo()
     estimator.sensing = servo.sensing
     record = simulate(servo, SCENARIO)

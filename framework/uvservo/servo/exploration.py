@@ -41,7 +41,8 @@ class Explorer:
         self.on_move: Callable[[], None] | None = None
 
     def move_to(self, q_target: np.ndarray, notify: bool = True) -> None:
-        """Drive the joints to ``q_target (n,)`` in one control period; then :attr:`on_move` unless ``notify`` is False."""
+        """Drive the joints to ``q_target (n,)`` in one control period; then :attr:`on_move`, unless ``notify``
+        is False."""
         dq = np.asarray(q_target, dtype=float) - self.robot.q
         if not dq.any():
             return

@@ -40,7 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LatencyProbe", "RESPONSE_FACTOR", "PROBE_FRAMES", "dither_latency", "spread_px", "stable_fraction"]
+__all__ = [
+    "LatencyProbe", "RESPONSE_FACTOR", "PROBE_FRAMES", "dither_latency", "dithered_noise", "latency_of", "latency_text",
+    "spread_px", "stable_fraction",
+]
 
 #: a view has responded to a motion when its points are farther from the still view than this many times
 #: the farthest still frame
@@ -176,3 +179,60 @@ def stable_fraction(latency_frames: int) -> float:
     1 at L = 0, 0.5 at 1, 0.31 at 2, 0.22 at 3, 0.17 at 4.
     """
     return math.sin(math.pi / (2.0 * (2 * int(latency_frames) + 1)))
+
+
+def dithered_noise(explorer, sensing, pairs: int, step_rad: float, seed: int, still: np.ndarray) -> float:
+    """The dithered views' image noise, px (:func:`~uvservo.servo.noise.dither_noise`), and the latency from them.
+
+    The views are taken by ``explorer.dither`` through ``sensing``; when the
+    camera stamps its frames the latency they show is measured
+    (:func:`dither_latency`), set on ``sensing`` (the views after the dither's
+    return wait for it) and kept in ``sensing.probe``, and the noise is that
+    of the views paired with the poses they show. With a latency of 0, or
+    without timestamps, exactly the noise of the views as taken.
+    """
+    from .noise import dither_noise
+
+    stamps: list = []
+    before: list = []
+
+    def capture() -> np.ndarray:
+        before.append(sensing.timestamp_s)  # the last frame used before the motion just made
+        points = sensing.points()
+        stamps.append(sensing.timestamp_s)
+        return points
+
+    d, plus, minus = explorer.dither(capture, pairs, step_rad, seed)
+    if sensing.period_s is None or any(t is None for t in stamps + before):
+        return dither_noise(d, plus, minus, still)
+    views = [v for pair in zip(plus, minus) for v in pair]
+    latency, _, paired = dither_latency(d, views, stamps, before, sensing.period_s, still)
+    if latency is None:
+        sensing.probe = LatencyProbe(None, sensing.period_s)
+        return dither_noise(d, plus, minus, still)
+    sensing.set_latency(latency)
+    sensing.probe = LatencyProbe(latency, sensing.period_s, len(views))
+    if latency == 0:
+        return dither_noise(d, plus, minus, still)
+    keep = [k for k, _, _ in paired]
+    return dither_noise(d[keep], np.array([p for _, p, _ in paired]), np.array([m for _, _, m in paired]), still)
+
+
+def latency_of(sensing) -> dict | None:
+    """The latency as ``sensing`` measured it (:meth:`LatencyProbe.as_dict`); None: the camera gives no timestamps."""
+    if sensing.probe is not None:
+        return sensing.probe.as_dict()
+    if sensing.timestamp_s is None:
+        return None
+    return LatencyProbe(None, sensing.period_s).as_dict()
+
+
+def latency_text(latency: dict, look_then_move: bool) -> str:
+    """What the loop does about the latency ``latency`` (:meth:`LatencyProbe.as_dict`), for the record's timing."""
+    frames, period = latency.get("latency_frames"), latency.get("frame_period_s")
+    if frames is None:
+        return "camera latency not measured at teaching (no motion showed it); taken as 0; repeated frames skipped"
+    ms = f" ({1e3 * frames * period:.0f} ms)" if period else ""
+    what = ("every view taken after the last command ended" if look_then_move
+            else "each view paired with the joints read when it was captured")
+    return f"camera latency {frames} frames{ms} measured at teaching; repeated frames skipped; {what}"

@@ -26,9 +26,9 @@ from .blend import goal_jacobian_blend
 from .contracts import command_fault, feature_fault, is_finite_vector
 from .ending import ending_for
 from .exploration import Explorer
-from .latency import LatencyProbe, dither_latency, stable_fraction
+from .latency import LatencyProbe, dithered_noise, latency_of, latency_text, stable_fraction
 from .limits import Confirmation, MotionLimits, Watchdog
-from .noise import Settings, dither_noise, feature_noise, pixel_noise, robust_mean
+from .noise import Settings, feature_noise, pixel_noise, robust_mean
 from .progress import Progress
 from .safety import check_roles, deferred_signals, describe_component, guarded
 from .safety import _deliver, _stop
@@ -205,31 +205,7 @@ class Servo:
             return 0.0
         self.confirm(f"dithered views: {rc.noise_dither_pairs} pairs of opposite joint displacements of about "
                      f"{rc.noise_dither_rad:g} rad (rms) about where the robot stands, and back")
-        sensing = self.sensing
-        stamps: list = []
-        before: list = []
-
-        def capture() -> np.ndarray:
-            before.append(sensing.timestamp_s)  # the last frame used before the motion just made
-            points = sensing.points()
-            stamps.append(sensing.timestamp_s)
-            return points
-
-        d, plus, minus = self.explorer.dither(capture, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed)
-        if sensing.period_s is None or any(t is None for t in stamps + before):
-            return dither_noise(d, plus, minus, still)
-        # the latency that pairs the views with the poses they show (uvservo.servo.latency)
-        views = [v for pair in zip(plus, minus) for v in pair]
-        latency, _, pairs = dither_latency(d, views, stamps, before, sensing.period_s, still)
-        if latency is None:
-            sensing.probe = LatencyProbe(None, sensing.period_s)
-            return dither_noise(d, plus, minus, still)
-        sensing.set_latency(latency)  # the views after the dither's return wait for it
-        sensing.probe = LatencyProbe(latency, sensing.period_s, len(views))
-        if latency == 0:
-            return dither_noise(d, plus, minus, still)
-        keep = [k for k, _, _ in pairs]
-        return dither_noise(d[keep], np.array([p for _, p, _ in pairs]), np.array([m for _, _, m in pairs]), still)
+        return dithered_noise(self.explorer, self.sensing, rc.noise_dither_pairs, rc.noise_dither_rad, rc.seed, still)
 
     def teach_goal(self, start: StartView) -> Teaching:
         """Take the desired view where the robot stands, the auxiliary views about it, and ``J_desired``."""
@@ -269,7 +245,7 @@ class Servo:
             np.array(sensing.lost, dtype=bool), points_desired, np.array(auxiliary).reshape(-1, N, 2),
             np.array([q for q, _ in samples]).reshape(-1, n), np.array([p for _, p in samples]).reshape(-1, N, 2),
             {"frame_noise_px": settings.frame_noise_px, "noise_px": settings.noise_px},
-            _latency_of(self.sensing),
+            latency_of(self.sensing),
         )
 
     def teaching_from(self, recording: GoalRecording) -> Teaching:
@@ -370,7 +346,7 @@ class Servo:
         return Teaching(
             start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
-            _latency_of(self.sensing) if start.latency is None else start.latency.as_dict(),
+            latency_of(self.sensing) if start.latency is None else start.latency.as_dict(),
         )
 
     def _exploration_text(self, what: str) -> str:
@@ -485,11 +461,12 @@ class Servo:
         gain = getattr(getattr(control, "config", None), "gain", None)
         delay_cap = None
         if teaching.latency is not None:
-            record.timing += "; " + _latency_text(teaching.latency, look_then_move)
+            record.timing += "; " + latency_text(teaching.latency, look_then_move)
             if latency > 0 and isinstance(gain, (int, float)) and gain > 0:
                 delay_cap = stable_fraction(latency) / float(gain)  # the longest period the gain may act over, s
-                record.timing += (f"; commands scaled so that control.gain x period stays within {stable_fraction(latency):.3g} "
-                                  f"(the fraction of the error a command may close with {latency} frames of latency)")
+                record.timing += (f"; commands scaled so that control.gain x period stays within "
+                                  f"{stable_fraction(latency):.3g} (the fraction of the error a command may close "
+                                  f"with {latency} frames of latency)")
         whitened = teaching.whitening is not None
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
@@ -590,25 +567,6 @@ class Servo:
             record.qdot.append(qdot)
             record.iterations += 1
             record.step_time_s.append(time.perf_counter() - t0)
-
-
-def _latency_of(sensing: Sensing) -> dict | None:
-    """The latency as the sensing measured it, as a dict; None when the camera gives no timestamps."""
-    if sensing.probe is not None:
-        return sensing.probe.as_dict()
-    if sensing.timestamp_s is None:
-        return None
-    return LatencyProbe(None, sensing.period_s).as_dict()
-
-
-def _latency_text(latency: dict, look_then_move: bool) -> str:
-    frames, period = latency.get("latency_frames"), latency.get("frame_period_s")
-    if frames is None:
-        return "camera latency not measured (the probe's motion did not show in the image); taken as 0"
-    ms = f" ({1e3 * frames * period:.0f} ms)" if period else ""
-    what = ("every view taken after the last command ended" if look_then_move
-            else "each view paired with the joints read when it was captured")
-    return f"camera latency {frames} frames{ms} measured at teaching; repeated frames skipped; {what}"
 
 
 def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:

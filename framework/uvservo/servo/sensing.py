@@ -61,7 +61,8 @@ class JointHistory:
         self._items.append((float(time_s), np.array(q, dtype=float)))
 
     def at(self, time_s: float, tolerance_s: float = 0.0) -> np.ndarray | None:
-        """The last reading taken at or before ``time_s + tolerance_s``; the earliest when all are later; None when empty."""
+        """The last reading taken at or before ``time_s + tolerance_s``; the earliest when all are later; None
+        when there is none."""
         if not self._items:
             return None
         chosen = self._items[0][1]
