@@ -145,3 +145,25 @@ def test_confirm_without_a_terminal_refuses_and_teach_ends_declined(tmp_path, re
     assert done.returncode == 1, done.stdout + done.stderr
     assert "declined" in done.stdout and "refused" in done.stderr
     assert not (tmp_path / "t").exists()
+
+
+def test_teach_and_servo_stand_a_tag_target_as_run_does(tmp_path):
+    """A tag box (its corners as points) before the pinhole camera: taught in one process, servoed in another."""
+    tags = ["scenario.target='tag-box'", "scenario.target_turn_deg=[45, 35, 0]", "run.progress=false"]
+    config = load_config(CONFIG, tags)
+    run = Pipeline.from_config(config).run(config.scenario)
+    assert run.status == "converged"
+    q_goal = [float(v) for v in run.q_desired]
+    sets = [a for item in tags for a in ("--set", item)]
+    done = _command("teach", CONFIG, "--out", str(tmp_path / "t"), *sets, "--set", f"robot.q_start_rad={q_goal}")
+    assert done.returncode == 0, done.stdout + done.stderr
+    done = _command("servo", CONFIG, "--teaching", str(tmp_path / "t"), "--out", str(tmp_path / "run"), *sets)
+    assert done.returncode == 0, done.stdout + done.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "converged" and summary["iterations"] == run.iterations
+
+
+def test_an_eye_to_hand_scenario_is_refused_by_teach_naming_the_mount(tmp_path):
+    done = _command("teach", CONFIG, "--out", str(tmp_path / "t"), "--set", "scenario.mount='eye-to-hand'",
+                    "--set", "scenario.target='tag-box'", "--set", "run.progress=false")
+    assert done.returncode == 2 and "scenario.mount = 'eye-to-hand'" in done.stderr, done.stderr

@@ -117,9 +117,7 @@ def _hardware_view(pipeline, config) -> tuple[Any, Any]:
     ``[scenario]`` says in front of the camera at the robot's default start
     (its config's default ``q_start_rad``), whatever start it was given.
     """
-    from uvservo.math.scenario import target_points
-    from uvservo.math.transforms import transform_points
-    from uvservo.sim import Scene, SimulatedCamera, SimulatedRobot, World
+    from uvservo.sim import SimulatedCamera, SimulatedRobot, World, scenario_target
 
     robot, camera = pipeline.robot, pipeline.camera
     if not isinstance(robot, SimulatedRobot) and not isinstance(camera, SimulatedCamera):
@@ -129,13 +127,20 @@ def _hardware_view(pipeline, config) -> tuple[Any, Any]:
 
         raise ConfigError("a simulated camera needs a simulated robot to carry it, and a simulated robot a simulated "
                           f"camera (got {type(robot).__name__} and {type(camera).__name__})")
+    if config.scenario.mount != "eye-in-hand":
+        from uvservo.errors import ConfigError
+
+        raise ConfigError(f"scenario.mount = {config.scenario.mount!r}: teach and servo stand a simulated target only "
+                          "before a camera the robot carries ('eye-in-hand'); run an eye-to-hand scenario with "
+                          "'uvservo run', or give real components")
     fields = type(robot.config).model_fields
     reference = robot
     if "q_start_rad" in fields and robot.config.q_start_rad != fields["q_start_rad"].default:
         reference = type(robot)(robot.config.model_copy(update={"q_start_rad": fields["q_start_rad"].default}))
         reference.reset(reference.q_start)
     T_world_cam0 = reference.camera_pose() if reference is not robot else _pose_at(robot, robot.q_start)
-    scene = Scene(transform_points(T_world_cam0, target_points(config.scenario.points_m)))
+    target = scenario_target(config.scenario)  # the markers' points, or a tag target with what draws it
+    scene = target.scene(T_world_cam0 @ target.T_cam0_target)
     World(robot, camera, scene)  # the camera renders the target from wherever the robot stands
     camera.reseed(pipeline.run_config.seed)
     HardwareRobot, HardwareCamera = _hardware_classes()
