@@ -126,3 +126,15 @@ def test_every_feature_servos_eye_to_hand(feature):
     record = _pipeline(small, feature=feature, max_iterations=200).run()
     assert record.status == "converged", record.reason
     assert record.final_position_error_m < 2e-3
+
+
+@pytest.mark.parametrize("config", ["pbvs_f.toml", "calibrated_ibvs_f.toml"])
+def test_the_calibrated_baselines_refuse_a_camera_fixed_in_the_room(config):
+    from pathlib import Path
+
+    from uvservo.config import load_config
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "configs" / config,
+                      ["scenario.mount='eye-to-hand'", "run.progress=false"])
+    with pytest.raises(ConfigError, match="eye-to-hand.*online estimator"):
+        Pipeline.from_config(cfg).run(cfg.scenario)

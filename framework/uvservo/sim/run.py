@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from uvservo.config import ScenarioConfig
+from uvservo.errors import ConfigError
 from uvservo.record import ServoRecord
 from uvservo.servo import Servo, Teaching, guarded
 
@@ -39,6 +40,12 @@ def simulate(
     say: ``servo.sensing.last_observation`` is what the camera gave).
     """
     scenario = scenario or ScenarioConfig()
+    if scenario.mount == "eye-to-hand" and servo.estimator.analytic:
+        raise ConfigError(
+            f"scenario.mount = 'eye-to-hand' with the calibrated estimator {type(servo.estimator).__name__}: its "
+            "interaction matrix models a camera the robot carries (eye-in-hand); use an online estimator "
+            "(least-squares, robust, broyden, rls, kalman) for a camera fixed in the room"
+        )
     config = config if config is not None else servo.config
     robot = servo.robot
     world = World(robot, servo.camera)
