@@ -25,7 +25,8 @@ per mode and timing: the success, how many of the successful runs ended
 within 1 mm of the goal (a run taught a wrong goal converges elsewhere), the iterations of the successful runs
 (median), their final pose errors (median), and the failures by status.
 
-It needs the cameras' timing (``camera.latency_frames``,
+The table and what the servo does about latency are in docs/hardware.md
+("Latency and dropped frames"). It needs the cameras' timing (``camera.latency_frames``,
 ``camera.drop_fraction``, ``camera.fps``) and the loop's ``run.mode``; with
 either missing it says which and exits 2.
 """
