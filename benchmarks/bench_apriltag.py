@@ -2,7 +2,7 @@
 
 Issue 19's goal: at most 5 ms (median) for a tag target at 1000 x 1000. The
 frames are rendered through the default pinhole camera (f = 800 px) with
-``uvservo_plugins._tags.render_target``: a flat board of 2 x 3 tags and a
+``uvservo_plugins.tags.render_target``: a flat board of 2 x 3 tags and a
 box with 2 x 2 tags on each of three faces, at a few poses each. Every
 extraction is timed ``--repeats`` times after a warm-up; the medians are
 over all of them, in wall time and in this process's CPU time (all threads). The
@@ -27,7 +27,7 @@ import numpy as np
 from uvservo.interfaces import Observation
 from uvservo.math.projection import intrinsic_matrix, project_points
 from uvservo.math.transforms import euler_xyz_deg, invert_transform, make_transform
-from uvservo_plugins._tags import box_target, render_target, tag_board
+from uvservo_plugins.tags import box_target, render_target, tag_board
 from uvservo_plugins.feature_extractors.apriltag import AprilTagFeatureExtractor
 
 __all__ = ["main"]

@@ -16,7 +16,7 @@ from uvservo.math.projection import intrinsic_matrix, project_points
 from uvservo.math.transforms import euler_xyz_deg, invert_transform, make_transform
 from uvservo.registry import Registry
 from uvservo.testing import check_component
-from uvservo_plugins._tags import (
+from uvservo_plugins.tags import (
     angled_boards,
     aruco_dictionary,
     box_target,
@@ -463,3 +463,19 @@ def test_made_by_name_through_the_registry_and_pickled():
     first = ex.extract(obs)
     again = pickle.loads(pickle.dumps(ex)).extract(obs)
     assert np.array_equal(first.xy, again.xy) and np.abs(first.xy - truth).max() < TOLERANCE_PX
+
+
+def test_the_print_files_of_a_target_hold_its_tags_at_the_size_they_say(tmp_path):
+    from uvservo_plugins.tags import box_target, write_print_files
+
+    target = box_target()
+    paths = write_print_files(target, tmp_path)
+    assert [p.name for p in paths][-1] == "print.txt" and len(paths) == len(target.faces) + 1
+    text = (tmp_path / "print.txt").read_text()
+    for face, path in zip(target.faces, paths):
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        assert image is not None and image.shape == face.texture.shape
+        seen = AprilTagFeatureExtractor().extract(Observation(image_size=image.shape[::-1], image=image))
+        found = sorted({int(i) // 4 for i, gone in zip(seen.ids, seen.missing) if not gone})
+        assert found == sorted(int(t) for t in face.tag_ids), path.name
+        assert f"{path.name}: print at {face.dots_per_inch:.2f} dpi" in text

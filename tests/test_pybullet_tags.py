@@ -29,7 +29,7 @@ from uvservo_plugins._pybullet_tags import (
     target_box,
 )
 from uvservo_plugins._pybullet_world import World
-from uvservo_plugins._tags import box_target
+from uvservo_plugins.tags import box_target
 from uvservo_plugins.feature_extractors.apriltag import AprilTagFeatureExtractor
 
 SIZE = (1000, 1000)

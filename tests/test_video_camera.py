@@ -13,7 +13,7 @@ from uvservo.record import ServoRecord
 from uvservo.registry import Registry
 from uvservo.servo import guarded
 from uvservo.testing import check_component
-from uvservo_plugins._tags import render_target, tag_board
+from uvservo_plugins.tags import render_target, tag_board
 from uvservo_plugins.cameras.video import CameraError, EndOfVideoError, VideoCamera
 from uvservo_plugins.feature_extractors.apriltag import AprilTagFeatureExtractor
 

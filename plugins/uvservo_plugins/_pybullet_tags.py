@@ -1,8 +1,8 @@
-"""Tag targets in PyBullet: the faces of a :class:`~uvservo_plugins._tags.TagTarget` as textured meshes (not a component).
+"""Tag targets in PyBullet: the faces of a :class:`~uvservo_plugins.tags.TagTarget` as textured meshes (not a component).
 
 Each face of a target is one flat mesh in the face's frame (origin at the
 texture's top-left corner, x right, y down, z into the face; see
-:mod:`uvservo_plugins._tags`): a front of two triangles wound
+:mod:`uvservo_plugins.tags`): a front of two triangles wound
 counter-clockwise as seen from -z, carrying the face's texture, and a back
 of the same two triangles wound the other way, all of whose texture
 coordinates fall on the texture's top-left pixel (white margin), so the
@@ -14,7 +14,7 @@ Texture coordinates: TinyRenderer looks a texel up without filtering, at
 flipped upside down (OpenGL's v up); a face point at texture pixel
 coordinates ``(x, y)`` (pixel edges at integers, ``y`` down) therefore has
 ``(u, v) = (x / W, 1 - y / H)``, and the texel it shows is the one that
-covers it in :mod:`uvservo_plugins._tags`' convention. Interpolation across
+covers it in :mod:`uvservo_plugins.tags`' convention. Interpolation across
 a triangle is perspective-correct, so one quad per face suffices.
 
 :func:`render_world` draws the world the way the ``pybullet-camera`` does
@@ -33,7 +33,7 @@ import numpy as np
 
 from uvservo.math.transforms import euler_xyz_deg, make_transform
 
-from ._tags import TagFace, TagTarget, angled_boards, box_target, tag_board
+from .tags import TagFace, TagTarget, angled_boards, box_target, tag_board
 
 __all__ = [
     "TAG_TARGETS",
@@ -59,9 +59,9 @@ def make_tag_target(name: str, **params) -> TagTarget:
     Parameters
     ----------
     name : str
-        "tag-board" (:func:`~uvservo_plugins._tags.tag_board`), "tag-box"
-        (:func:`~uvservo_plugins._tags.box_target`) or "tag-angled"
-        (:func:`~uvservo_plugins._tags.angled_boards`).
+        "tag-board" (:func:`~uvservo_plugins.tags.tag_board`), "tag-box"
+        (:func:`~uvservo_plugins.tags.box_target`) or "tag-angled"
+        (:func:`~uvservo_plugins.tags.angled_boards`).
     **params
         That builder's keyword arguments (``rows``, ``cols``, ``tag_size_m``, ``faces``, ``fold_deg``, ...).
 

@@ -155,14 +155,14 @@ class World:
 
         Parameters
         ----------
-        target : uvservo_plugins._tags.TagTarget
+        target : uvservo_plugins.tags.TagTarget
         T_world_target : (4, 4) array
             The target's pose in the world, metres.
         """
-        from ._tags import TagTarget
+        from .tags import TagTarget
 
         if not isinstance(target, TagTarget):
-            raise TypeError(f"place_tags expects a TagTarget (uvservo_plugins._tags), got {type(target).__name__}")
+            raise TypeError(f"place_tags expects a TagTarget (uvservo_plugins.tags), got {type(target).__name__}")
         T = np.asarray(T_world_target, dtype=float)
         if T.shape != (4, 4) or not np.isfinite(T).all():
             raise ValueError(f"T_world_target must be a finite (4, 4) transform, got shape {T.shape}")

@@ -27,7 +27,7 @@ class Scene:
     ids : (N,) int array, stable point identifiers
     tags : object, optional
         The tag target whose corners the points are (a
-        ``uvservo_plugins._tags.TagTarget``: its faces' textures and poses),
+        ``uvservo_plugins.tags.TagTarget``: its faces' textures and poses),
         for a camera that draws it; None for marker points.
     T_world_target : (4, 4) array, optional
         The rigid target's pose in the world, metres: ``points_world`` are

@@ -15,7 +15,7 @@ are averaged; the markers' box is then the box of the canvas around the
 markers.
 
 A scene that carries a tag target (``scene.tags``, a
-:class:`~uvservo_plugins._tags.TagTarget`, at ``scene.T_world_target``) is
+:class:`~uvservo_plugins.tags.TagTarget`, at ``scene.T_world_target``) is
 shown as its textured faces instead of marker spheres
 (:meth:`~uvservo_plugins._pybullet_world.World.place_tags`), on
 TinyRenderer's white background, for an extractor such as ``apriltag``; the

@@ -28,7 +28,7 @@ from pydantic import Field, field_validator, model_validator
 from uvservo.config import ComponentConfig
 from uvservo.interfaces import FeatureExtractor, ImagePoints, Observation
 
-from .._tags import DEFAULT_DICTIONARY, aruco_dictionary, corner_ids, tag_cells
+from ..tags import DEFAULT_DICTIONARY, aruco_dictionary, corner_ids, tag_cells
 
 __all__ = [
     "AprilTagFeatureExtractor",

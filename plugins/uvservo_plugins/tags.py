@@ -46,6 +46,7 @@ __all__ = [
     "box_target",
     "angled_boards",
     "render_target",
+    "write_print_files",
 ]
 
 #: the AprilTag family the ``apriltag`` extractor looks for unless told otherwise
@@ -509,3 +510,33 @@ def render_target(
     if s > 1:
         canvas = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)
     return np.clip(np.rint(canvas), 0, 255).astype(np.uint8)
+
+
+def write_print_files(target: TagTarget, directory, name: str = "face") -> list:
+    """Write each face of ``target`` as a PNG to print, and ``print.txt`` saying at what size; the paths written.
+
+    A face prints at :attr:`TagFace.dots_per_inch` (given in ``print.txt``
+    and in each file's name) so that its tags' black squares measure
+    ``target.tag_size_m``: print at 100 % (no fit-to-page) and measure one
+    tag before use. The files go through :func:`uvservo.output.write_file`
+    (never through a link).
+    """
+    from pathlib import Path
+
+    from uvservo.output import write_file
+
+    root = Path(directory)
+    root.mkdir(parents=True, exist_ok=True)
+    lines = [f"dictionary {target.dictionary}; tag size {target.tag_size_m * 1e3:.1f} mm (the black square)"]
+    paths = []
+    for k, face in enumerate(target.faces):
+        ok, png = cv2.imencode(".png", face.texture)
+        if not ok:
+            raise ValueError(f"face {k}: its texture could not be encoded as PNG")
+        w, h = face.size_m
+        file = f"{name}{k}_{face.dots_per_inch:.0f}dpi.png"
+        paths.append(write_file(root, file, png.tobytes()))
+        lines.append(f"{file}: print at {face.dots_per_inch:.2f} dpi, {w * 1e3:.1f} x {h * 1e3:.1f} mm; "
+                     f"tags {', '.join(str(int(t)) for t in face.tag_ids)}")
+    paths.append(write_file(root, "print.txt", "\n".join(lines) + "\n"))
+    return paths
