@@ -25,7 +25,15 @@ from .fundamental import (
     fundamental_from_cameras,
     fundamental_robust,
 )
-from .homography import homography_from_cameras, homography_from_fundamental, homography_robust
+from .homography import (
+    homography_dlt,
+    homography_from_cameras,
+    homography_from_fundamental,
+    homography_ransac,
+    homography_robust,
+    homography_transfer_errors,
+    planar_residual_px,
+)
 from .linear import trifocal_algebraic, trifocal_linear
 from .normalization import (
     hartley_normalization,
@@ -87,6 +95,10 @@ __all__ = [
     "homography_robust",
     "homography_from_cameras",
     "homography_from_fundamental",
+    "homography_dlt",
+    "homography_ransac",
+    "homography_transfer_errors",
+    "planar_residual_px",
     # reconstruction
     "camera_centre",
     "triangulate_points",

@@ -8,6 +8,8 @@ Convention: ``x2 ~ H x1``.
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
@@ -15,9 +17,17 @@ from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_camera, as_matrix, as_point_views, check_no_duplicates, check_not_collinear
 from ._linalg import camera_centre_raw, homogeneous, skew
-from .normalization import normalize_homography
+from .normalization import hartley_normalization, normalize_homography
 
-__all__ = ["homography_robust", "homography_from_cameras", "homography_from_fundamental"]
+__all__ = [
+    "homography_robust",
+    "homography_from_cameras",
+    "homography_from_fundamental",
+    "homography_dlt",
+    "homography_transfer_errors",
+    "homography_ransac",
+    "planar_residual_px",
+]
 
 _METHODS = {"magsac": "USAC_MAGSAC", "ransac": "RANSAC", "lmeds": "LMEDS", "all": None}
 
@@ -160,3 +170,173 @@ def homography_from_fundamental(F, x1, x2) -> np.ndarray:
     b = (np.cross(h2, h1 @ A.T) * c).sum(axis=1) / cc
     H = A - np.outer(e2, np.linalg.solve(M, b))
     return normalize_homography(H)
+
+
+def _dlt_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The DLT system ``(2N, 9)`` of ``b ~ H a`` for points ``a, b (N, 2)`` (inhomogeneous, w = 1)."""
+    n = len(a)
+    A = np.zeros((2 * n, 9))
+    u, v = a[:, 0], a[:, 1]
+    x, y = b[:, 0], b[:, 1]
+    A[0::2, 3], A[0::2, 4], A[0::2, 5] = -u, -v, -1.0
+    A[0::2, 6], A[0::2, 7], A[0::2, 8] = y * u, y * v, y
+    A[1::2, 0], A[1::2, 1], A[1::2, 2] = u, v, 1.0
+    A[1::2, 6], A[1::2, 7], A[1::2, 8] = -x * u, -x * v, -x
+    return A
+
+
+def homography_dlt(x1, x2, normalize: bool = True) -> np.ndarray:
+    """Homography ``x2 ~ H x1`` from N >= 4 correspondences by the (normalised) DLT.
+
+    Least squares of the algebraic error over every correspondence (H&Z
+    Alg. 4.2): each view is first moved by its Hartley normalization
+    (``normalize=True``), or taken as it is (``normalize=False``, for points
+    already in well-scaled coordinates).
+
+    Parameters
+    ----------
+    x1, x2 : (N, 2) array_like
+        Corresponding points, pixels, finite, N >= 4.
+    normalize : bool
+
+    Returns
+    -------
+    (3, 3) ndarray
+        ``H`` with unit Frobenius norm; its sign is not fixed.
+
+    Raises
+    ------
+    DegenerateGeometryError
+        Fewer than 4 points, non-finite points, or a configuration (three of
+        four collinear, all on a line) that leaves ``H`` undetermined.
+    """
+    a = np.asarray(x1, dtype=float)
+    b = np.asarray(x2, dtype=float)
+    if a.ndim != 2 or a.shape[1:] != (2,) or b.shape != a.shape or len(a) < 4:
+        raise DegenerateGeometryError(
+            f"a homography needs two (N, 2) arrays of the same N >= 4 points; got shapes {a.shape} and {b.shape}"
+        )
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise DegenerateGeometryError("a homography is fitted to finite points only; got NaN or inf")
+    if normalize:
+        _, T1 = hartley_normalization(a)
+        _, T2 = hartley_normalization(b)
+        a = a @ T1[:2, :2].T + T1[:2, 2]
+        b = b @ T2[:2, :2].T + T2[:2, 2]
+    _, s, Vt = np.linalg.svd(_dlt_rows(a, b), full_matrices=len(a) < 5)
+    # the null space must be one-dimensional: the second smallest singular value away from zero
+    if not s[min(7, len(s) - 1)] > 1e-10 * s[0]:
+        raise DegenerateGeometryError(
+            "the points do not determine a homography (three of four collinear, or all on one line)"
+        )
+    H = Vt[-1].reshape(3, 3)
+    if normalize:
+        H = np.linalg.solve(T2, H @ T1)
+    return H / np.linalg.norm(H)
+
+
+def homography_transfer_errors(H, x1, x2) -> np.ndarray:
+    """Distances ``(N,)`` px between ``x2 (N, 2)`` and ``H`` applied to ``x1 (N, 2)``; inf where undefined."""
+    h = np.column_stack([np.asarray(x1, float), np.ones(len(x1))]) @ np.asarray(H, float).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.linalg.norm(h[:, :2] / h[:, 2:3] - np.asarray(x2, float), axis=1)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def homography_ransac(
+    x1, x2, threshold_px: float, iterations: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Homography ``x2 ~ H x1`` from the largest set of correspondences consistent within ``threshold_px``.
+
+    The fit on every point is kept when every point agrees with it (no draw
+    is made then); otherwise four-point samples are drawn from ``rng`` (at
+    most ``iterations``, fewer once 99 % confidence is reached), and the
+    consensus is refitted by the normalised DLT.
+
+    Parameters
+    ----------
+    x1, x2 : (N, 2) array_like
+        Finite corresponding points, pixels, N >= 4.
+    threshold_px : float
+        Largest transfer error in view 2 of an inlier, pixels.
+    iterations : int
+        Most samples drawn.
+    rng : numpy.random.Generator
+        Seeded by the caller: the samples are reproducible.
+
+    Returns
+    -------
+    H : (3, 3) ndarray
+        Unit Frobenius norm, sign not fixed.
+    inliers : (N,) ndarray of bool
+
+    Raises
+    ------
+    DegenerateGeometryError
+        Fewer than 4 points agree on a homography.
+    """
+    a = np.asarray(x1, dtype=float)
+    b = np.asarray(x2, dtype=float)
+    H = homography_dlt(a, b)
+    best = homography_transfer_errors(H, a, b) <= threshold_px
+    if best.all():
+        return H, best
+    n, needed, k = len(a), iterations, 0
+    while k < min(needed, iterations):
+        k += 1
+        sample = rng.choice(n, 4, replace=False)
+        try:
+            candidate = homography_transfer_errors(homography_dlt(a[sample], b[sample]), a, b) <= threshold_px
+        except DegenerateGeometryError:
+            continue
+        if candidate.sum() > best.sum():
+            best = candidate
+            share = best.sum() / n
+            needed = int(np.ceil(np.log(0.01) / np.log(max(1e-12, 1.0 - share**4)))) if share < 1 else 0
+    if best.sum() < 4:
+        raise DegenerateGeometryError(
+            f"no 4 of the {n} points agree on a homography within {threshold_px} px (best {int(best.sum())})"
+        )
+    for _ in range(2):  # refit on the consensus, then re-classify every point against the refit
+        H = homography_dlt(a[best], b[best])
+        refit = homography_transfer_errors(H, a, b) <= threshold_px
+        if refit.sum() < 4 or np.array_equal(refit, best):
+            break
+        best = refit
+    return H, best
+
+
+def planar_residual_px(reference, views) -> float:
+    """How far a set of views is from being related by homographies, pixels.
+
+    For every view in ``views``, the homography onto ``reference`` is fitted
+    to the points seen in both (normalised DLT) and its RMS transfer error
+    taken; the largest over the views is returned. The views of a planar
+    scene, or of any scene from one centre, give zero (image noise aside).
+
+    Parameters
+    ----------
+    reference : (N, 2) array_like
+        Pixels; NaN rows are missing points.
+    views : sequence of (N, 2) array_like
+
+    Returns
+    -------
+    float
+        Pixels; ``inf`` when a view shares fewer than 5 points with the
+        reference or does not determine a homography (a homography fits any
+        4 points, so they say nothing of planarity).
+    """
+    ref = np.asarray(reference, dtype=float)
+    worst = 0.0
+    for v in views:
+        v = np.asarray(v, dtype=float)
+        both = np.isfinite(ref).all(axis=1) & np.isfinite(v).all(axis=1)
+        if both.sum() < 5:
+            return math.inf
+        try:
+            H = homography_dlt(v[both], ref[both])
+        except DegenerateGeometryError:
+            return math.inf
+        worst = max(worst, float(np.sqrt(np.mean(homography_transfer_errors(H, v[both], ref[both]) ** 2))))
+    return worst

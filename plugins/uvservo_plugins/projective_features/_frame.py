@@ -21,12 +21,17 @@ from pydantic import Field
 from uvservo.config import ComponentConfig
 from uvservo.errors import DegenerateGeometryError, LostFeaturesError
 from uvservo.geometry.frame import ProjectiveFrame, projective_frame
+from uvservo.geometry.homography import planar_residual_px
 from uvservo.geometry.normalization import hartley_normalization
 from uvservo.interfaces import ProjectiveFeature
 
 from ._distinct import check_distinct_points
 
-__all__ = ["FrameFeatureConfig", "FrameFeature"]
+__all__ = ["FrameFeatureConfig", "FrameFeature", "PLANAR_TOLERANCE_PX"]
+
+#: RMS transfer error, px, of the homographies from every teaching view onto the desired one, under which the
+#: scene counts as planar (a flat target): its points then fix no projective frame
+PLANAR_TOLERANCE_PX = 1.0
 
 
 def _project(P: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -93,6 +98,7 @@ class FrameFeature(ProjectiveFeature):
         self._rng = np.random.default_rng(0)  # RANSAC samples: the same in every run
         self.last_inliers = None
         self._P_last, self.hidden_steps = None, 0
+        self.check_not_planar(initial, desired, auxiliary)
         frame = projective_frame(initial, desired, auxiliary, self.config.refine_iterations)
         self.frame = frame
         self.points = frame.points
@@ -111,6 +117,33 @@ class FrameFeature(ProjectiveFeature):
         self.selected = self.select_elements([full_views[0], full_desired, *full_views[1:]])
         self._all_selected = self.selected.size == full_desired.size
         return full_desired[self.selected]
+
+    #: what the refusal of a flat target advises instead
+    planar_advice = (
+        "use feature 'homography' (fitted directly to the points of a flat target) or 'image-points', "
+        "or a target that is not flat"
+    )
+    #: what a flat target leaves undetermined, for the refusal's message
+    planar_undetermined = "the multi-view geometry of (initial, current, desired)"
+
+    def check_not_planar(self, initial, desired, auxiliary) -> None:
+        """Raise DegenerateGeometryError when the teaching views show a flat target.
+
+        With at least one auxiliary view (a camera moved from the initial
+        one), views related to the desired one by homographies within
+        :data:`PLANAR_TOLERANCE_PX` are those of a planar scene.
+        """
+        if not len(auxiliary):
+            return  # two views cannot tell a flat target from a goal that is a pure rotation
+        residual = planar_residual_px(desired, [initial, *auxiliary])
+        if residual <= PLANAR_TOLERANCE_PX:
+            raise DegenerateGeometryError(
+                f"{type(self).__name__}: the target is planar: every teaching view (initial and "
+                f"{len(auxiliary)} auxiliary) is related to the desired one by a homography (largest RMS "
+                f"transfer error {residual:.2g} px <= {PLANAR_TOLERANCE_PX} px). A planar scene leaves "
+                f"{self.planar_undetermined} undetermined by these points, so no projective frame can be "
+                f"fixed; {self.planar_advice}."
+            )
 
     def fix_frame(self) -> None:
         """Precompute what depends only on the fixed frame (hook for subclasses)."""

@@ -28,6 +28,7 @@ class EpipolarFeature(FrameFeature):
     """
 
     Config = EpipolarFeatureConfig
+    planar_undetermined = "the fundamental matrices (and epipoles) of (initial, current) and (current, desired)"
 
     def start(self, initial, desired, auxiliary=()):
         self._scale = 1.0

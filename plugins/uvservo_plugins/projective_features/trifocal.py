@@ -68,6 +68,7 @@ class TrifocalFeature(FrameFeature):
     """
 
     Config = TrifocalFeatureConfig
+    planar_undetermined = "the trifocal tensor of (initial, current, desired)"
 
     def __init__(self, config=None, **params):
         super().__init__(config, **params)
