@@ -18,6 +18,10 @@ __all__ = [
     "UnreachableError",
     "JointLimitError",
     "ComponentFault",
+    "SafetyLimitError",
+    "DeclinedError",
+    "StaleFramesError",
+    "JointBoxError",
     "OutputError",
 ]
 
@@ -86,6 +90,34 @@ class ComponentFault(ServoFault):
     """
 
     status = "component_error"
+
+
+class SafetyLimitError(ServoFault):
+    """A motion of the servo's own beyond ``run.max_exploration_amplitude_rad``; refused before the robot
+    moves (:class:`uvservo.servo.limits.MotionLimits`)."""
+
+    status = "safety_limit"
+
+
+class DeclinedError(ServoFault):
+    """The confirmation callback (or the person at ``--confirm``) declined a motion; the robot stays still
+    (:class:`uvservo.servo.limits.Confirmation`)."""
+
+    status = "declined"
+
+
+class StaleFramesError(ServoFault):
+    """No fresh frame within ``run.watchdog_s`` (:class:`uvservo.servo.limits.Watchdog`, and the wait for a
+    frame captured after a motion); the robot is stopped."""
+
+    status = "stale_frames"
+
+
+class JointBoxError(JointLimitError):
+    """A command would take a joint out of ``run.joint_box_rad``; refused before the robot moves
+    (:class:`uvservo.servo.limits.MotionLimits`)."""
+
+    status = "joint_limit"
 
 
 class OutputError(UvservoError, OSError):

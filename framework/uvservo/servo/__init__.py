@@ -19,6 +19,7 @@ Nothing here imports :mod:`uvservo.sim`: the loop sees the six components
 through the interfaces real hardware implements.
 """
 
+from uvservo.errors import ComponentFault
 from uvservo.record import ServoRecord
 
 from .blend import GoalJacobianBlend, goal_jacobian_blend
@@ -26,7 +27,7 @@ from .ending import Ending, MeanPoseEnding, ending_for
 from .exploration import Explorer
 from .loop import Servo, StartView, Teaching
 from .progress import Progress
-from .safety import ComponentFault, guarded, safe_stop
+from .safety import guarded, safe_stop
 from .schedule import FixedGoal, PathGoal, goal_schedule
 from .sensing import Sensing
 from .stopping import StopRules

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .safety import ComponentFault
+from uvservo.errors import ComponentFault
 
 __all__ = ["is_finite_vector", "feature_fault", "command_fault"]
 

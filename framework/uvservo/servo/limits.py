@@ -26,41 +26,18 @@ from typing import Callable
 import numpy as np
 
 from uvservo.config import RunConfig
-from uvservo.errors import JointLimitError, ServoFault
+from uvservo.errors import ConfigError, DeclinedError, JointBoxError, SafetyLimitError, StaleFramesError
 
 __all__ = [
     "MotionLimits",
     "Confirmation",
     "Watchdog",
+    # the faults these raise, defined in uvservo.errors beside the others
     "SafetyLimitError",
     "DeclinedError",
     "StaleFramesError",
     "JointBoxError",
 ]
-
-
-class SafetyLimitError(ServoFault):
-    """A motion of the servo's own beyond ``run.max_exploration_amplitude_rad``; refused before the robot moves."""
-
-    status = "safety_limit"
-
-
-class DeclinedError(ServoFault):
-    """The confirmation callback (or the person at ``--confirm``) declined a motion; the robot stays still."""
-
-    status = "declined"
-
-
-class StaleFramesError(ServoFault):
-    """No fresh frame within ``run.watchdog_s``; the robot is stopped."""
-
-    status = "stale_frames"
-
-
-class JointBoxError(JointLimitError):
-    """A command would take a joint out of ``run.joint_box_rad``; refused before the robot moves."""
-
-    status = "joint_limit"
 
 
 class MotionLimits:
@@ -80,8 +57,6 @@ class MotionLimits:
         self.amplitude_rad = run.max_exploration_amplitude_rad
         self.n_joints = n_joints
         if self.box is not None and self.box.shape != (n_joints, 2):
-            from uvservo.errors import ConfigError
-
             raise ConfigError(
                 f"run.joint_box_rad has {len(self.box)} (lower, upper) rows; the robot has {n_joints} joints"
             )

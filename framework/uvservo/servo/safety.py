@@ -13,9 +13,10 @@
   as ``interrupted`` and the record is still returned, its steps kept. A
   ``stop()`` that fails is recorded, and zero velocity is commanded through
   ``apply_velocity`` instead.
-- :class:`ComponentFault`: a component returned what its interface does not
-  allow (a command of the wrong length, a NaN feature); the message says
-  which component returned what, and what was expected.
+- :class:`~uvservo.errors.ComponentFault` (re-exported here): a component
+  returned what its interface does not allow (a command of the wrong length,
+  a NaN feature); the message says which component returned what, and what
+  was expected.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from typing import Callable, Mapping, TypeVar
 
 import numpy as np
 
-from uvservo.errors import ConfigError, ServoFault
+from uvservo.errors import ComponentFault, ConfigError, ServoFault
 from uvservo.interfaces import Robot
 from uvservo.kinds import KINDS
 from uvservo.record import ServoRecord
@@ -44,12 +45,6 @@ _DEFERRED = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHU
 
 #: role -> (interface, label), from the table of kinds
 _ROLES = {k.table: (k.interface, k.label) for k in KINDS}
-
-
-class ComponentFault(ServoFault):
-    """A component returned what its interface does not allow; the run ends as ``component_error``."""
-
-    status = "component_error"
 
 
 def check_roles(owner: str, **parts) -> None:

@@ -27,10 +27,11 @@ from collections import deque
 
 import numpy as np
 
+from uvservo.errors import StaleFramesError
 from uvservo.interfaces import Camera, FeatureExtractor, ImagePoints, Observation
 
 from .latency import PROBE_FRAMES, RESPONSE_FACTOR, LatencyProbe, spread_px
-from .limits import StaleFramesError, Watchdog
+from .limits import Watchdog
 from .noise import robust_mean
 
 __all__ = ["Sensing", "JointHistory", "MAX_WAIT_S"]
