@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 from scipy.linalg import lapack
@@ -26,11 +27,12 @@ from scipy.linalg import lapack
 from uvservo.errors import DegenerateGeometryError
 
 from ._checks import as_points
+from .homography import homography_dlt
 from .normalization import hartley_normalization
 from .reconstruction import ResectionViews, triangulate_points, triangulate_resected
 from .sixpoint import six_point_cameras
 
-__all__ = ["ProjectiveFrame", "projective_frame", "reprojection_errors"]
+__all__ = ["ProjectiveFrame", "projective_frame", "reprojection_errors", "six_point_indices"]
 
 
 def reprojection_errors(P: np.ndarray, X: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -186,11 +188,108 @@ def _check_not_homographic(x_i: np.ndarray, x_d: np.ndarray, tol_px: float = 1e-
         )
 
 
+def _coplanarity(views_n: list[np.ndarray], four: tuple[int, ...]) -> float:
+    """How far four points are from coplanar, from their images (normalised coordinates).
+
+    Plane plus parallax: the homography of the four from view 0 onto view v
+    is plane-induced when they are coplanar, and then the parallax line of
+    every other point (through its image and the homography's image of it)
+    passes through the epipole. The smallest singular value of the stacked
+    lines, per point, is how far they are from concurrent; the largest over
+    the view pairs is returned (a pair without baseline shows no parallax).
+    """
+    four = list(four)
+    x0 = views_n[0]
+    others = np.ones(len(x0), dtype=bool)
+    others[four] = False
+    h0 = np.column_stack([x0[others], np.ones(int(others.sum()))])
+    worst = 0.0
+    for xv in views_n[1:]:
+        try:
+            H = homography_dlt(x0[four], xv[four], normalize=False)
+        except DegenerateGeometryError:
+            return 0.0
+        hv = np.column_stack([xv[others], np.ones(int(others.sum()))])
+        lines = np.cross(h0 @ H.T, hv)
+        s = np.linalg.svd(lines, compute_uv=False)
+        worst = max(worst, float(s[-1]) / math.sqrt(len(lines)))
+    return worst
+
+
+def _triangle_spread(views_n: list[np.ndarray], tri: tuple[int, ...]) -> float:
+    """Smallest area over the views of the image triangle of three points (normalised coordinates)."""
+    a, b, c = list(tri)
+    return min(
+        0.5 * abs((v[b, 0] - v[a, 0]) * (v[c, 1] - v[a, 1]) - (v[b, 1] - v[a, 1]) * (v[c, 0] - v[a, 0]))
+        for v in views_n
+    )
+
+
+def six_point_indices(views) -> np.ndarray:
+    """The six points ``(6,)`` (indices) the six-point solver fixes the frame from.
+
+    With exactly six points they are those six. With more, they are chosen
+    greedily among the points seen in every view: the two farthest apart in
+    the first view, then each time the point that keeps every triangle of
+    the chosen ones widest in every view (no three collinear, well spread;
+    scored on the first four views)
+    and, from the fourth on, every four of them farthest from coplanar in
+    the images' plane-plus-parallax sense (the solver degenerates when four
+    of its six are coplanar). The choice depends on the points, so a
+    target's corner order does not matter.
+
+    Parameters
+    ----------
+    views : sequence of (N, 2) array_like
+        Pixels, N >= 6, the same points in every view (NaN rows: missing).
+
+    Returns
+    -------
+    (6,) ndarray of int
+        Increasing indices into the points.
+
+    Raises
+    ------
+    DegenerateGeometryError
+        Fewer than six points are seen in every view.
+    """
+    views = [np.asarray(v, dtype=float) for v in views]
+    n = len(views[0])
+    if n == 6:
+        return np.arange(6)
+    seen = np.flatnonzero(np.all([np.isfinite(v).all(axis=1) for v in views], axis=0))
+    if len(seen) < 6:
+        raise DegenerateGeometryError(
+            f"six points seen in every teaching view are needed to fix a projective frame; {len(seen)} are"
+        )
+    views_n = []
+    for v in views[:4]:  # the initial and desired views and two auxiliary ones: enough baselines, bounded cost
+        N = hartley_normalization(v[seen])[1]
+        views_n.append(v[seen] @ N[:2, :2].T + N[:2, 2])
+    x0 = views_n[0]
+    d = np.linalg.norm(x0[:, None] - x0[None], axis=2)
+    first, second = np.unravel_index(int(np.argmax(d)), d.shape)
+    chosen = [int(min(first, second)), int(max(first, second))]
+    while len(chosen) < 6:
+        best, best_score = None, -1.0
+        for p in range(len(seen)):
+            if p in chosen:
+                continue
+            score = min(_triangle_spread(views_n, (a, b, p)) for a, b in combinations(chosen, 2))
+            if len(chosen) >= 3 and score > 0:
+                score *= min(_coplanarity(views_n, (*t, p)) for t in combinations(chosen, 3))
+            if score > best_score:
+                best, best_score = p, score
+        chosen.append(best)
+    return np.sort(seen[chosen])
+
+
 def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> ProjectiveFrame:
     """Fix a projective frame from the initial, desired and auxiliary views.
 
     For each auxiliary view the six-point solver runs on (initial,
-    auxiliary, desired) over the first six points; each of its (up to three)
+    auxiliary, desired) over six of the points (:func:`six_point_indices`:
+    those six when there are six); each of its (up to three)
     solutions is triangulated and scored by how well every view is resected
     from it. The best is refined by alternating resection and triangulation
     over all views (a projective bundle adjustment that averages pixel noise
@@ -229,9 +328,10 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
     stacked = np.stack(views)
     best = None
     reasons = []
+    six = six_point_indices(views)
     for k, a in enumerate(aux):
         try:
-            solutions = six_point_cameras(x_i[:6], a[:6], x_d[:6])
+            solutions = six_point_cameras(x_i[six], a[six], x_d[six])
         except DegenerateGeometryError as err:
             reasons.append(f"auxiliary[{k}]: {err}")
             continue
