@@ -17,7 +17,7 @@ from typing import Any, Callable
 import numpy as np
 
 from uvservo.config import RunConfig
-from uvservo.errors import DegenerateGeometryError, LostFeaturesError
+from uvservo.errors import LostFeaturesError
 from uvservo.estimation.exploratory import jacobian_error
 from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
 from uvservo.record import ServoRecord
@@ -28,7 +28,7 @@ from .ending import ending_for
 from .exploration import Explorer
 from .latency import LatencyProbe, dithered_noise, latency_of, latency_text, stable_fraction
 from .limits import Confirmation, MotionLimits, Watchdog
-from .noise import Settings, feature_noise, pixel_noise, robust_mean
+from .noise import Settings, pixel_noise, robust_mean
 from .progress import Progress
 from .safety import check_roles, deferred_signals, describe_component, guarded
 from .safety import _deliver, _stop
@@ -37,24 +37,11 @@ from .sensing import Sensing
 from .stopping import StopRules
 from .timing import PERIOD_BOUNDS, Period as _Period
 from .taught import GoalRecording, RecordingRobot, RecordingSensing, ReplayRobot, ReplaySensing
+from .taught_noise import taught_noise, with_pose_noise
 from .triggers import EXPLORE, exploration_policy
 from .whitening import FeatureWhitening
 
 __all__ = ["Servo", "Teaching", "StartView", "GoalRecording"]
-
-#: views drawn per teaching view for the feature covariance when the image error depends on the pose
-_POSE_NOISE_DRAWS = 40
-#: the random stream of those draws, apart from every other stream of the run's seed
-_POSE_NOISE_STREAM = 7
-#: dithered views count as showing more noise than still frames when their estimate is this much larger
-#: (about three standard errors of the estimate from ten pairs)
-_POSE_NOISE_RATIO = 1.3
-
-
-def _with_pose_noise(frame_noise_px: float, dither_noise_px: float) -> float:
-    """The image noise: that of still frames, or of dithered views when these show clearly more."""
-    return dither_noise_px if dither_noise_px > _POSE_NOISE_RATIO * frame_noise_px else frame_noise_px
-
 
 @dataclass(frozen=True)
 class Teaching:
@@ -191,7 +178,7 @@ class Servo:
         else:
             self.sensing.probe = None
         dithered = self._dither_noise(robust_mean(frames))
-        settings = Settings.resolve(rc, _with_pose_noise(frame_noise, dithered), len(frames[0]), frame_noise)
+        settings = Settings.resolve(rc, with_pose_noise(frame_noise, dithered), len(frames[0]), frame_noise)
         frames += self.sensing.frames(max(0, settings.teach_frames - len(frames)))
         points = robust_mean(frames[: settings.teach_frames])
         _check_visible(points, self.sensing.ids, "initial")
@@ -304,31 +291,9 @@ class Servo:
         s_desired = np.asarray(feature.start(start.points, points_desired, auxiliary), dtype=float)
         if s_desired.ndim != 1 or not np.isfinite(s_desired).all():
             raise feature_fault(s_desired, ("M",), self.describe("feature"), "start")
-        noise = np.zeros_like(s_desired)
-        whitening = None
-        if settings.noise_px > 0:
-            if settings.noise_px > settings.frame_noise_px:
-                # the error depends on the pose, and still frames do not show it: views drawn with the
-                # measured noise about the teaching views stand in for them
-                rng = np.random.default_rng([self.run_config.seed, _POSE_NOISE_STREAM])
-                draws = lambda p: [p + rng.normal(0.0, settings.noise_px, p.shape) for _ in range(_POSE_NOISE_DRAWS)]  # noqa: E731
-                start_frames, goal_frames = draws(start.points), draws(points_desired)
-            else:
-                start_frames, goal_frames = start.frames, desired_frames
-            groups = [_frame_features(feature, start.points, frames, points_desired) for frames in (start_frames, goal_frames)]
-            groups = [g for g in groups if len(g) >= 2]
-            centred = np.concatenate([g - robust_mean(g) for g in groups])
-            if self.run_config.whiten_features and not self.estimator.analytic:
-                whitening = FeatureWhitening.from_samples(centred)
-            noise = feature_noise(centred if whitening is None else centred @ whitening.L.T)
-            # the goal as the loop will see it: the mean of single-frame features at the goal, which
-            # carries the same noise-induced bias as every feature of the loop (the features are not
-            # linear in the points), so that the loop settles where the goal's frames were taken
-            # at the goal the views are those taught, less the noise of frames
-            pose_only = settings.frame_noise_px == 0.0
-            s_goal_frames = robust_mean(groups[-1]) if len(goal_frames) >= 2 and not pose_only else s_desired
-        else:
-            s_goal_frames = s_desired
+        taught = taught_noise(feature, settings, start.points, start.frames, points_desired, desired_frames, s_desired,
+                              self.run_config.seed, self.run_config.whiten_features and not self.estimator.analytic)
+        whitening, s_goal_frames = taught.whitening, taught.s_goal_frames
         to_loop = (lambda s: s) if whitening is None else whitening
         goal_samples = None
         if self.estimator.analytic:  # J_desired from the calibrated model: no exploratory motions
@@ -344,7 +309,7 @@ class Servo:
             )
             goal_samples = (np.array([q for q, _ in samples]), np.array([s for _, s in samples]))
         return Teaching(
-            start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, noise,
+            start.q, q_desired, start.points, points_desired, start.ids, s_desired, J_desired, settings, taught.noise,
             goal_samples, whitening, (s_goal_frames if whitening is None else whitening(s_goal_frames)),
             latency_of(self.sensing) if start.latency is None else start.latency.as_dict(),
         )
@@ -471,6 +436,19 @@ class Servo:
         record_J, record_nu = rc.record_jacobian, rc.record_reference_jacobian
         s_desired_loop = teaching.s_desired_loop
         settled: tuple[str, str] | None = None
+
+        def send(q: np.ndarray, qdot: np.ndarray, dt: float, t0: float) -> None:
+            """Command ``qdot (n,)`` rad/s for ``dt`` s within the motion limits, and record the step begun at ``t0``."""
+            if motion is not None:
+                qdot = motion.command(q, qdot, dt)
+            robot.apply_velocity(qdot, dt)
+            if look_then_move:
+                sensing.moved()
+            if watchdog is not None:
+                watchdog.advance(dt)
+            record.qdot.append(qdot)
+            record.iterations += 1
+            record.step_time_s.append(time.perf_counter() - t0)
         for k in range(rc.max_iterations + 2):
             t0 = time.perf_counter()
             q = robot.q
@@ -514,16 +492,7 @@ class Servo:
                     record.status, record.reason = ended
                     return
                 qdot, settled = final
-                if motion is not None:
-                    qdot = motion.command(q, qdot, dt)
-                robot.apply_velocity(qdot, dt)
-                if look_then_move:
-                    sensing.moved()
-                if watchdog is not None:
-                    watchdog.advance(dt)
-                record.qdot.append(qdot)
-                record.iterations += 1
-                record.step_time_s.append(time.perf_counter() - t0)
+                send(q, qdot, dt, t0)
                 continue
             s_loop = to_loop(s) if whitened else s
             # the joints when the frame was captured: with latency, those of a few readings ago
@@ -557,29 +526,7 @@ class Servo:
             qdot = control.constrain(q, qdot, limits, dt)
             if not is_finite_vector(qdot, n):
                 raise command_fault(qdot, n, self.describe("control"), "constrain")
-            if motion is not None:
-                qdot = motion.command(q, qdot, dt)
-            robot.apply_velocity(qdot, dt)
-            if look_then_move:
-                sensing.moved()
-            if watchdog is not None:
-                watchdog.advance(dt)
-            record.qdot.append(qdot)
-            record.iterations += 1
-            record.step_time_s.append(time.perf_counter() - t0)
-
-
-def _frame_features(feature: ProjectiveFeature, initial: np.ndarray, frames, desired: np.ndarray) -> np.ndarray:
-    """Features ``(K, M)`` of single still frames, for their spread; a frame whose features cannot be computed
-    (with wrong correspondences, a RANSAC draw can find too few points agreeing) is an outlier among them
-    and is left out, as the robust averages leave out its points."""
-    out = []
-    for f in frames:
-        try:
-            out.append(feature.compute(initial, f, desired))
-        except (DegenerateGeometryError, LostFeaturesError):
-            continue
-    return np.array(out)
+            send(q, qdot, dt, t0)
 
 
 def _check_visible(points: np.ndarray, ids: np.ndarray, label: str) -> None:
