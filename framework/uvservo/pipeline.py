@@ -18,12 +18,11 @@ import logging
 from typing import TYPE_CHECKING, Any, Mapping
 
 from uvservo.component import check_resources
-from uvservo.config import PipelineConfig, RunConfig, ScenarioConfig, validate_component_params
+from uvservo.config import PipelineConfig, ScenarioConfig, validate_component_params
 from uvservo.errors import ConfigError
-from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
-from uvservo.kinds import KINDS, TABLES
+from uvservo.kinds import TABLES
 from uvservo.servo import Servo, Teaching
-from uvservo.servo.safety import check_roles
+from uvservo.servo.assembly import Assembly
 
 if TYPE_CHECKING:  # the simulation is imported only when a simulated run is asked for
     from uvservo.sim import RunRecord, Scene
@@ -33,40 +32,26 @@ __all__ = ["Pipeline", "Teaching", "close_components"]
 log = logging.getLogger("uvservo.pipeline")
 
 
-class Pipeline:
+class Pipeline(Assembly):
     """Six components and how to run them.
 
     Parameters
     ----------
     robot, camera, extractor, feature, estimator, control : components
-        Instances of the six interfaces.
+        Instances of the six interfaces (:class:`~uvservo.servo.assembly.Assembly`).
     run : RunConfig, optional
         Loop settings (iterations, tolerance, seed, ...).
-    scenario : ScenarioConfig, optional
-        The simulated scenario :meth:`run` uses when given none.
     names : dict, optional
-        Registry names of the components, for the record.
+        Registry names of the components, for the record (default: those they are registered under).
+    scenario : ScenarioConfig, optional
+        The simulated scenario :meth:`run` uses when given none; keyword only.
     """
 
-    def __init__(
-        self,
-        robot: Robot,
-        camera: Camera,
-        extractor: FeatureExtractor,
-        feature: ProjectiveFeature,
-        estimator: JacobianEstimator,
-        control: ControlLaw,
-        run: RunConfig | None = None,
-        scenario: ScenarioConfig | None = None,
-        names: dict[str, str] | None = None,
-    ):
-        parts = dict(robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
-        check_roles("Pipeline", **parts)
-        self.robot, self.camera, self.extractor = robot, camera, extractor
-        self.feature, self.estimator, self.control = feature, estimator, control
-        self.run_config = run or RunConfig()
+    def __init__(self, *components: Any, scenario: ScenarioConfig | None = None, **settings: Any):
+        super().__init__(*components, **settings)
         self.scenario = scenario or ScenarioConfig()
-        self.names = names or _registered_names(parts)
+        if not self.names:
+            self.names = _registered_names(self.components)
 
     @classmethod
     def from_config(
@@ -125,11 +110,6 @@ class Pipeline:
             raise
         names = {table: getattr(config, table).name for table in TABLES}
         return cls(**parts, run=config.run, scenario=config.scenario, names=names)
-
-    @property
-    def components(self) -> dict[str, Any]:
-        """The six components by role, in the order of the kinds."""
-        return {k.table: getattr(self, k.table) for k in KINDS}
 
     def resolved_config(self, scenario: ScenarioConfig | None = None) -> dict[str, Any]:
         """Every component's full parameters (defaults included), scenario and run."""

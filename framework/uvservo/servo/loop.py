@@ -19,9 +19,10 @@ import numpy as np
 from uvservo.config import RunConfig
 from uvservo.errors import LostFeaturesError
 from uvservo.estimation.exploratory import jacobian_error
-from uvservo.interfaces import Camera, ControlLaw, FeatureExtractor, JacobianEstimator, ProjectiveFeature, Robot
+from uvservo.interfaces import ProjectiveFeature
 from uvservo.record import ServoRecord
 
+from .assembly import Assembly
 from .blend import goal_jacobian_blend
 from .contracts import command_fault, feature_fault, is_finite_vector
 from .ending import ending_for
@@ -30,7 +31,7 @@ from .latency import LatencyProbe, dithered_noise, latency_of, latency_text, sta
 from .limits import Confirmation, MotionLimits, Watchdog
 from .noise import Settings, pixel_noise, robust_mean
 from .progress import Progress
-from .safety import check_roles, deferred_signals, describe_component, guarded
+from .safety import deferred_signals, guarded
 from .safety import _deliver, _stop
 from .schedule import goal_schedule
 from .sensing import Sensing
@@ -93,21 +94,21 @@ class StartView:
     latency: LatencyProbe | None = None
 
 
-class Servo:
+class Servo(Assembly):
     """The loop over six components.
 
     Parameters
     ----------
     robot, camera, extractor, feature, estimator, control : components
-        Instances of the six interfaces.
+        Instances of the six interfaces (:class:`~uvservo.servo.assembly.Assembly`).
     run : RunConfig, optional
         Loop settings (iterations, tolerance, teaching, exploration, ...).
+    names : dict, optional
+        Registry names of the components by role, for messages.
     config : dict, optional
         The resolved configuration the records of :meth:`run` carry
         (:meth:`uvservo.Pipeline.servo` gives every component's parameters,
-        the scenario and the run settings).
-    names : dict, optional
-        Registry names of the components by role, for messages.
+        the scenario and the run settings); keyword only, as ``confirm`` is.
     confirm : callable, optional
         ``confirm(description) -> bool``, asked before every motion the servo
         starts on its own (the dithered views and the teaching moves, every
@@ -120,42 +121,17 @@ class Servo:
     bring it back and call :meth:`run`.
     """
 
-    def __init__(
-        self,
-        robot: Robot,
-        camera: Camera,
-        extractor: FeatureExtractor,
-        feature: ProjectiveFeature,
-        estimator: JacobianEstimator,
-        control: ControlLaw,
-        run: RunConfig | None = None,
-        config: dict[str, Any] | None = None,
-        names: dict[str, str] | None = None,
-        confirm: Callable[[str], bool] | None = None,
-    ):
-        check_roles("Servo", robot=robot, camera=camera, extractor=extractor, feature=feature, estimator=estimator, control=control)
-        self.robot, self.camera, self.extractor = robot, camera, extractor
-        self.feature, self.estimator, self.control = feature, estimator, control
-        self.run_config = run or RunConfig()
+    def __init__(self, *components: Any, config: dict[str, Any] | None = None,
+                 confirm: Callable[[str], bool] | None = None, **settings: Any):
+        super().__init__(*components, **settings)
         self.config = config
-        self.names = dict(names or {})
         rc = self.run_config
-        self.limits = MotionLimits(rc, robot.n_joints)
+        self.limits = MotionLimits(rc, self.robot.n_joints)
         self.watchdog = Watchdog(rc.watchdog_s) if rc.watchdog_s is not None else None
         self.confirm = Confirmation(confirm)
-        self.sensing = Sensing(camera, extractor, self.watchdog)
-        self.explorer = Explorer(robot, rc, self.limits, self.watchdog)
+        self.sensing = Sensing(self.camera, self.extractor, self.watchdog)
+        self.explorer = Explorer(self.robot, rc, self.limits, self.watchdog)
         self.explorer.on_move = self.sensing.moved
-
-    @property
-    def components(self) -> dict[str, Any]:
-        """The six components by role."""
-        return dict(robot=self.robot, camera=self.camera, extractor=self.extractor, feature=self.feature,
-                    estimator=self.estimator, control=self.control)
-
-    def describe(self, role: str) -> str:
-        """How messages name the component of ``role``: ``"the control law 'proportional' (ProportionalControlLaw)"``."""
-        return describe_component(role, getattr(self, role), self.names.get(role))
 
     # ------------------------------------------------------------ teaching
     def teach_start(self) -> StartView:
