@@ -167,3 +167,20 @@ def test_an_eye_to_hand_scenario_is_refused_by_teach_naming_the_mount(tmp_path):
     done = _command("teach", CONFIG, "--out", str(tmp_path / "t"), "--set", "scenario.mount='eye-to-hand'",
                     "--set", "scenario.target='tag-box'", "--set", "run.progress=false")
     assert done.returncode == 2 and "scenario.mount = 'eye-to-hand'" in done.stderr, done.stderr
+
+
+def test_the_latency_measured_at_the_goal_is_kept_in_the_teaching_and_used_by_servo(tmp_path, reference):
+    """A camera 2 frames late: teach measures it, teaching.json keeps it, and a later servo run uses it."""
+    out, run = tmp_path / "teaching", tmp_path / "run"
+    q_goal = [float(v) for v in reference.q_desired]
+    late = ["--set", "camera.latency_frames=2", "--set", "run.progress=false", "--set", "run.seed=3"]
+    done = _command("teach", CONFIG, "--out", str(out), "--set", f"robot.q_start_rad={q_goal}", *late)
+    assert done.returncode == 0, done.stdout + done.stderr
+    timing = json.loads((out / "teaching.json").read_text())["timing"]
+    assert timing is not None and timing["latency_frames"] == 2 and timing["frame_period_s"] > 0, timing
+    assert load_teaching(out).recording.timing == timing
+    done = _command("servo", CONFIG, "--teaching", str(out), "--out", str(run), *late, "--set", "run.max_iterations=2")
+    assert done.returncode in (0, 1), done.stdout + done.stderr
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["settings"]["latency_frames"] == 2, summary["timing"]
+    assert summary["settings"]["frame_period_s"] == timing["frame_period_s"]

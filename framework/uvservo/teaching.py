@@ -8,8 +8,10 @@ A teaching is a directory of two files (``docs/hardware.md`` gives every field):
   taught (the robot, camera, extractor and feature with their parameters,
   the estimator's name, the run settings of teaching), and ``taught_hash``,
   its SHA-256; ``settings``, the loop's settings resolved from the image
-  noise measured at the goal; ``noise``; ``arrays``, the shape, unit and
-  meaning of every array;
+  noise measured at the goal; ``noise``; ``timing``, the camera's latency
+  measured at the goal (``latency_frames``, ``latency_s``, ``frame_period_s``;
+  null for a camera without timestamps), which a servo run of the teaching
+  uses; ``arrays``, the shape, unit and meaning of every array;
 - ``teaching.npz``, the arrays of :class:`uvservo.servo.GoalRecording`: the
   goal's joints, view and point ids, the auxiliary views, the exploratory
   samples about the goal (joints and views), and every joint reading and
@@ -155,6 +157,7 @@ def save_teaching(teaching: GoalRecording, directory: str | Path | OutputDir, co
             "not_taught": {role: list(keys) for role, keys in NOT_TAUGHT.items()},
             "settings": dataclasses.asdict(teaching.settings),
             "noise": dict(teaching.noise),
+            "timing": teaching.timing,
             "arrays": {name: {"shape": list(arrays[name].shape), "dtype": str(arrays[name].dtype), "unit": unit,
                               "meaning": meaning} for name, (unit, meaning) in _ARRAYS.items()},
             "config": config,
@@ -204,7 +207,12 @@ def load_teaching(directory: str | Path, config: dict[str, Any] | None = None) -
         settings = Settings(**manifest["settings"])
     except (OSError, KeyError, ValueError, TypeError) as err:
         raise ConfigError(f"{where}: {ARRAYS} or the settings are damaged or incomplete ({type(err).__name__}: {err})") from None
-    recording = GoalRecording(settings=settings, noise=dict(manifest.get("noise") or {}), **_checked(arrays, where))
+    timing = manifest.get("timing")
+    if timing is not None and not isinstance(timing, dict):
+        raise ConfigError(f"{where}: {MANIFEST} has timing {timing!r}; expected an object of latency_frames, latency_s "
+                          "and frame_period_s, or null")
+    recording = GoalRecording(settings=settings, noise=dict(manifest.get("noise") or {}), timing=timing,
+                              **_checked(arrays, where))
     loaded = LoadedTeaching(recording, manifest.get("config") or {}, manifest)
     if config is not None:
         check_teaching(loaded, config)
