@@ -284,12 +284,22 @@ def six_point_indices(views) -> np.ndarray:
     return np.sort(seen[chosen])
 
 
+def _six_point_candidates(views):
+    """The first six points when all are seen in every view, then the six :func:`six_point_indices` chooses."""
+    first = np.arange(6)
+    if all(np.isfinite(np.asarray(v, dtype=float)[:6]).all() for v in views):
+        yield first
+    chosen = six_point_indices(views)
+    if not np.array_equal(chosen, first):
+        yield chosen
+
+
 def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> ProjectiveFrame:
     """Fix a projective frame from the initial, desired and auxiliary views.
 
     For each auxiliary view the six-point solver runs on (initial,
-    auxiliary, desired) over six of the points (:func:`six_point_indices`:
-    those six when there are six); each of its (up to three)
+    auxiliary, desired) over six of the points (the first six, or where
+    they fix no frame those :func:`six_point_indices` chooses); each of its (up to three)
     solutions is triangulated and scored by how well every view is resected
     from it. The best is refined by alternating resection and triangulation
     over all views (a projective bundle adjustment that averages pixel noise
@@ -328,23 +338,28 @@ def projective_frame(initial, desired, auxiliary, iterations: int = 10) -> Proje
     stacked = np.stack(views)
     best = None
     reasons = []
-    six = six_point_indices(views)
-    for k, a in enumerate(aux):
-        try:
-            solutions = six_point_cameras(x_i[six], a[six], x_d[six])
-        except DegenerateGeometryError as err:
-            reasons.append(f"auxiliary[{k}]: {err}")
-            continue
-        for cams in solutions:
+    # The first six points first (the order the target's points come in, kept where it fixes a frame: with
+    # wrong correspondences the widest-spread six would favour them); the six chosen by their spread when
+    # the first six fix none (four of them coplanar, a tag's corners, points missing).
+    for six in _six_point_candidates(views):
+        for k, a in enumerate(aux):
             try:
-                X = triangulate_points(list(cams), [x_i, a, x_d])
-                resected = resection.resect(X)
-                score = sum(float(np.sum(reprojection_errors(P, X, v) ** 2)) for P, v in zip(resected, views))
+                solutions = six_point_cameras(x_i[six], a[six], x_d[six])
             except DegenerateGeometryError as err:
                 reasons.append(f"auxiliary[{k}]: {err}")
                 continue
-            if best is None or score < best[0]:
-                best = (score, X)
+            for cams in solutions:
+                try:
+                    X = triangulate_points(list(cams), [x_i, a, x_d])
+                    resected = resection.resect(X)
+                    score = sum(float(np.sum(reprojection_errors(P, X, v) ** 2)) for P, v in zip(resected, views))
+                except DegenerateGeometryError as err:
+                    reasons.append(f"auxiliary[{k}]: {err}")
+                    continue
+                if best is None or score < best[0]:
+                    best = (score, X)
+        if best is not None:
+            break
     if best is None:
         causes = sorted({r.split(": ", 1)[1] for r in reasons})
         raise DegenerateGeometryError(
