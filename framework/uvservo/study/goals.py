@@ -20,6 +20,10 @@ from uvservo.study.core import Job
 __all__ = ["goal_scenario", "goal_jobs", "first_step_points_left"]
 
 
+#: the ``[scenario]`` keys a goal gives; the config's others (the target, the mount) are kept
+_MOTION = ("rotation_deg", "translation_m", "pivot", "points_m")
+
+
 def goal_scenario(rotation_deg: Sequence[float], translation_m: Sequence[float], pivot: str | None = None,
                   points_m: Any = None) -> dict[str, Any]:
     """The ``[scenario]`` table of one goal.
@@ -49,7 +53,11 @@ def goal_scenario(rotation_deg: Sequence[float], translation_m: Sequence[float],
 
 def goal_jobs(config: str | Path | dict[str, Any], overrides: Sequence[str], goals: Any, *, pivot: bool = True,
               points_m: Any = None, records: bool | tuple[str, ...] = False) -> list[Job]:
-    """One job per goal of ``goals``: ``config`` with ``overrides``, its ``[scenario]`` replaced by the goal.
+    """One job per goal of ``goals``: ``config`` with ``overrides``, its ``[scenario]`` motion replaced by the goal.
+
+    The goal gives ``rotation_deg``, ``translation_m``, ``pivot`` and
+    ``points_m``; the config's other scenario keys (``target``, ``mount``,
+    ``target_params``, ``hand_offset_m``, ...) are kept.
 
     Parameters
     ----------
@@ -76,10 +84,14 @@ def goal_jobs(config: str | Path | dict[str, Any], overrides: Sequence[str], goa
         data, source = apply_overrides(config, list(overrides)), "config"
     else:
         data, source = apply_overrides(read_toml(Path(config)), list(overrides)), f"config '{config}'"
+    # the goal replaces the motion; the set-up stays the config's (its target, mount, hand offset, fixed camera)
+    setup = {k: v for k, v in dict(data.get("scenario") or {}).items() if k not in _MOTION}
+    if points_m is not None:
+        setup.pop("target", None)
     jobs = []
     for i in range(len(goals.rotation_deg)):
         scenario = goal_scenario(goals.rotation_deg[i], goals.translation_m[i], goals.pivot if pivot else None, points_m)
-        jobs.append(Job({**data, "scenario": scenario}, label=f"goal {i}", tags={"index": i}, records=records,
+        jobs.append(Job({**data, "scenario": {**setup, **scenario}}, label=f"goal {i}", tags={"index": i}, records=records,
                         source=f"{source}, goal {i}"))
     return jobs
 
