@@ -83,3 +83,14 @@ def test_first_step_points_left_is_the_first_step_with_a_missing_point():
     points[4] = np.nan
     assert first_step_points_left(points) == 3
     assert first_step_points_left(np.empty((0, 4, 2))) is None
+
+
+def test_goal_jobs_keep_the_configs_target_and_mount():
+    config = Path(__file__).resolve().parents[1] / "examples" / "configs" / "eye_to_hand.toml"
+    goals = sample_goals(3, seed=0)
+    jobs = goal_jobs(config, ["scenario.hand_offset_m=0.12"], goals)
+    for i, job in enumerate(jobs):
+        scenario = job.config["scenario"]
+        assert scenario["mount"] == "eye-to-hand" and scenario["target"] == "tag-box"
+        assert scenario["hand_offset_m"] == 0.12 and scenario["target_turn_deg"] == [45, 35, 0]
+        assert scenario["rotation_deg"] == [float(v) for v in goals.rotation_deg[i]]
