@@ -23,7 +23,7 @@ from uvservo.geometry import (
     trifocal_ransac,
     trifocal_six_point,
 )
-from uvservo.experiments import median_time_us
+from _timing import median_time_us
 from uvservo.geometry.synthetic import PAPER_POINTS, path_cameras, project
 
 

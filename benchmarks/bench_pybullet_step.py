@@ -31,7 +31,7 @@ import numpy as np
 
 import uvservo
 from uvservo import Pipeline
-from uvservo.experiments import median_time_us
+from _timing import median_time_us
 from uvservo.sim import Scene, World
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -22,7 +22,7 @@ import numpy as np
 
 import uvservo
 from uvservo import Pipeline
-from uvservo.experiments import median_time_us
+from _timing import median_time_us
 from uvservo.servo.schedule import goal_schedule
 from uvservo.servo.stopping import StopRules
 from uvservo.sim import Scene, World

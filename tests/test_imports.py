@@ -47,7 +47,7 @@ LAYERS = (
     ("uvservo.sim", "uvservo.teaching"),
     ("uvservo.pipeline",),
     ("uvservo.study", "uvservo.testing"),
-    ("uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments", "uvservo.hardware_commands"),
+    ("uvservo.hardware_commands",),
     ("uvservo.cli",),
 )
 #: packages a package never imports although its layer is above them (docs/architecture.md): the studies
@@ -56,8 +56,7 @@ LAYERS = (
 NEVER = {"uvservo.study": ("uvservo.sim", "uvservo.servo")}
 #: the harness and the commands, which use the rest of the framework through its public names only
 PUBLIC_ONLY = (
-    "uvservo.study", "uvservo.compare", "uvservo.reproduce", "uvservo.sweep", "uvservo.experiments",
-    "uvservo.hardware_commands", "uvservo.cli",
+    "uvservo.study", "uvservo.hardware_commands", "uvservo.cli",
 )
 #: the bottom of the component layer: it imports no uvservo module but the errors
 BOTTOM = {"uvservo.component": {"uvservo.errors"}}

@@ -1,4 +1,4 @@
-"""Timing helper of the benchmarks; the runs and tables of the studies are in :mod:`uvservo.study`."""
+"""The benchmarks' timing helper."""
 
 from __future__ import annotations
 
