@@ -3,7 +3,7 @@
 Run::
 
     python examples/compare_features.py                            # print the table
-    python examples/compare_features.py --out docs/features.md     # write the doc page
+    python examples/compare_features.py --out docs/features.md     # rewrite the doc page's table
     python examples/compare_features.py --plot runs/features       # also save figures
 
 Each run is a paper experiment config (``examples/configs/trifocal_{b..f}.toml``:
@@ -15,7 +15,10 @@ matplotlib and writes, per experiment, the overlaid figures of ``uvservo
 compare`` into ``DIR/<experiment>/`` (PNG and SVG): the camera-centre
 trajectories (world x-y-z, metres), the feature and image errors against the
 iteration, one curve per feature type, and the image paths of the points.
-The same comparison on one experiment from the command line::
+``--out`` rewrites the page above its hand-written sections and keeps
+everything from ``KEPT_FROM`` ("## Lens distortion") on as it is: those
+sections are measured by ``benchmarks/distortion_goals.py`` and the
+planar-target configs, not by this script. The same comparison on one experiment from the command line::
 
     uvservo compare examples/configs/trifocal_f.toml --vary feature.name=trifocal,epipolar,homography,image-points
 """
@@ -43,12 +46,16 @@ __all__ = [
     "run_all",
     "unlimited_reruns",
     "plot",
+    "KEPT_FROM",
+    "split_page",
     "doc_page",
     "main",
 ]
 
 CONFIGS = Path(__file__).resolve().parent / "configs"
 COMMAND = "python examples/compare_features.py --out docs/features.md"
+#: the page from this heading on is written by hand (from other measurements); ``--out`` keeps it unchanged
+KEPT_FROM = "\n## Lens distortion\n"
 
 #: (label, config stem, overrides)
 EXPERIMENTS = PAPER_EXPERIMENTS
@@ -73,7 +80,8 @@ FEATURE_NOTES: dict[str, str] = {
     "homography": (
         "`vec H` (9 elements) of the homography from the current to the desired view induced by the virtual "
         "plane through three of the scene points (so the target need not be planar), unit Frobenius norm; at "
-        "the goal `H = I / sqrt(3)`."
+        "the goal `H = I / sqrt(3)`. On a planar target (`feature.planar = \"auto\"`, the default) `H` is fitted "
+        "directly to all the points instead (see \"Planar and non-planar targets\" below)."
     ),
     "image-points": (
         "the classical uncalibrated image-based feature: the stacked pixel coordinates "
@@ -177,8 +185,40 @@ def _observations(runs: list[Row], reruns: list[Row] = ()) -> list[str]:
     return out
 
 
-def doc_page(runs: list[Row], reruns: list[Row] = ()) -> str:
-    """The Markdown page ``docs/features.md``."""
+def split_page(text: str) -> tuple[str, str]:
+    """Split a features page into its generated part and its hand-written part.
+
+    Parameters
+    ----------
+    text : str
+        The page, e.g. the committed ``docs/features.md``.
+
+    Returns
+    -------
+    generated : str
+        Everything before ``KEPT_FROM`` (the whole text when it has no such heading).
+    kept : str
+        ``KEPT_FROM`` and everything after it, unchanged; ``""`` when absent.
+    """
+    head, marker, tail = text.partition(KEPT_FROM)
+    return head, marker + tail
+
+
+def doc_page(runs: list[Row], reruns: list[Row] = (), previous: str = "") -> str:
+    """The Markdown page ``docs/features.md``.
+
+    Parameters
+    ----------
+    runs, reruns : list of Row
+        From :func:`run_all` and :func:`unlimited_reruns`.
+    previous : str, optional
+        The page as it stands; its hand-written part (``KEPT_FROM`` on, see
+        :func:`split_page`) is appended unchanged. Empty: the generated part only.
+    """
+    return _generated_page(runs, reruns) + split_page(previous)[1]
+
+
+def _generated_page(runs: list[Row], reruns: list[Row]) -> str:
     names = list(dict.fromkeys(r.component for r in runs))
     intro = "\n".join(f"- **`{n}`**: {FEATURE_NOTES.get(n, '(third-party feature)')}" for n in names)
     return f"""# Projective features compared
@@ -268,7 +308,8 @@ def main(argv: list[str] | None = None) -> None:
     for r in reruns:
         print(f"- {r.experiment}, {r.component}, joint limits lifted: `{r.status}` after {r.iterations}: {r.reason}")
     if args.out:
-        write_file(args.out.parent, args.out.name, doc_page(runs, reruns))
+        previous = args.out.read_text() if args.out.is_file() else ""
+        write_file(args.out.parent, args.out.name, doc_page(runs, reruns, previous))
         print(f"\nwrote {args.out}", file=sys.stderr)
     if args.plot:
         for path in plot(runs, args.plot):

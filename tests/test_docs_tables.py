@@ -27,8 +27,8 @@ def _script(relative: str):
     return module
 
 
-def _same(page: str, doc: Path, command: str) -> None:
-    written = doc.read_text()
+def _same(page: str, doc: Path, command: str, written: str | None = None) -> None:
+    written = doc.read_text() if written is None else written
     if page != written:
         diff = "".join(
             difflib.unified_diff(written.splitlines(True), page.splitlines(True), f"{doc.name} (committed)", f"{doc.name} (now)", n=1)
@@ -42,9 +42,22 @@ def test_estimator_table_is_current():
 
 
 def test_feature_table_is_current():
+    """The generated part of docs/features.md, re-run; the hand-written sections after it are not compared."""
     features = _script("examples/compare_features.py")
     runs = features.run_all()
-    _same(features.doc_page(runs, features.unlimited_reruns(runs)), DOCS / "features.md", features.COMMAND)
+    generated, kept = features.split_page((DOCS / "features.md").read_text())
+    assert kept.startswith(features.KEPT_FROM), f"docs/features.md has no {features.KEPT_FROM.strip()!r} section"
+    _same(features.doc_page(runs, features.unlimited_reruns(runs)), DOCS / "features.md", features.COMMAND, generated)
+
+
+def test_feature_page_keeps_its_hand_written_sections():
+    features = _script("examples/compare_features.py")
+    old = "# An old page\n\nstale table\n" + features.KEPT_FROM + "\nhand-written, measured elsewhere\n\n## Planar\n\nmore\n"
+    page = features.doc_page([], [], previous=old)
+    generated, kept = features.split_page(page)
+    assert kept == features.KEPT_FROM + "\nhand-written, measured elsewhere\n\n## Planar\n\nmore\n"
+    assert "stale table" not in generated and generated.startswith("# Projective features compared\n")
+    assert features.doc_page([], []) == generated  # no previous page: the generated part alone
 
 
 def test_method_iteration_counts_of_central_and_forward_differences():
