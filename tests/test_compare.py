@@ -123,16 +123,19 @@ def test_compare_features_on_experiment_b_writes_figures_table_and_records(tmp_p
     rows = _rows(out / "summary.csv")
     assert [r["variant"] for r in rows] == [f"feature.name={f}" for f in FEATURES]
     assert all(r["status"] == "converged" for r in rows), rows  # experiment B converges with every feature
-    assert {"iterations", "explorations", "position_error_mm", "rotation_error_deg", "path_length_m", "max_retreat_m",
+    assert {"iterations", "explorations", "position_error_mm", "rotation_error_deg", "path_length_m", "max_retreat_mm",
             "points_stayed_in_view", "wall_time_s"} <= set(rows[0])
+    assert "retreat (mm)" in text  # retreats in mm, as `uvservo run` gives them
     md = (out / "summary.md").read_text()
     assert "| variant | feature / estimator / control | status |" in md and "camera path (m)" in md
+    assert "max retreat (mm)" in md and "retreat (m)" not in md
     assert md.count("| feature.name=") == 4
     for i, f in enumerate(FEATURES, 1):
         d = out / "variants" / f"{i:02d}_feature.name-{f}"
         summary = json.loads((d / "summary.json").read_text())
         assert summary["config"]["feature"]["name"] == f
         assert summary["iterations"] == int(rows[i - 1]["iterations"])
+        assert float(rows[i - 1]["max_retreat_mm"]) == 1e3 * summary["max_retreat_m"]
         assert (d / "record.npz").is_file()
         # the variant's config.toml runs it again as it ran
         assert parse_config(tomllib.loads((d / "config.toml").read_text())).feature.name == f

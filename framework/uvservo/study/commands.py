@@ -131,11 +131,11 @@ def _cmd_compare(args) -> int:
             print("uvservo: interrupted before any variant finished; nothing was written", file=sys.stderr)
             return EXIT_NOT_OK
     width = max(len(r.variant) for r in rows)
-    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (m)':>12}")
+    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (mm)':>12}")
     for r in rows:
         print(
             f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, '.3f'):>14} "
-            f"{_fmt(r.rotation_error_deg, '.4f'):>15} {_fmt(r.max_retreat_m, '.3f'):>12}"
+            f"{_fmt(r.rotation_error_deg, '.4f'):>15} {_fmt(r.max_retreat_mm, '.1f'):>12}"
         )
     where = f"table in {out / 'summary.md'} and {out / 'summary.csv'}"
     print(where + ("" if args.no_figures else f"; figures in {out / 'figures'}"))

@@ -274,14 +274,14 @@ COLUMNS = (
     Column("position error (mm)", "position_error_mm", ".3f"),
     Column("rotation error (deg)", "rotation_error_deg", ".4f"),
     Column("camera path (m)", "path_length_m", ".3f"),
-    Column("max retreat (m)", "max_retreat_m", ".3f"),
+    Column("max retreat (mm)", "max_retreat_mm", ".1f"),
     Column("points stayed in view", "points_stayed_in_view", "b"),
     Column("wall time (s)", "wall_time_s", ".2f"),
 )
 #: the columns of summary.csv
 CSV_COLUMNS = (
     "variant", "components", "status", "converged", "iterations", "explorations", "position_error_mm", "rotation_error_deg",
-    "path_length_m", "max_retreat_m", "points_stayed_in_view", "wall_time_s", "reason", "dropped",
+    "path_length_m", "max_retreat_mm", "points_stayed_in_view", "wall_time_s", "reason", "dropped",
 )
 
 

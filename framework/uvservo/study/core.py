@@ -159,6 +159,11 @@ class Row:
         return 1e3 * self.final_position_error_m
 
     @property
+    def max_retreat_mm(self) -> float:
+        """``max_retreat_m`` in millimetres, as ``uvservo run`` reports it."""
+        return 1e3 * self.max_retreat_m
+
+    @property
     def rotation_error_deg(self) -> float:
         return self.final_rotation_error_deg
 
