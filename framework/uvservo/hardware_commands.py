@@ -28,6 +28,7 @@ component error, 4 the results could not all be written.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 from typing import Any, Callable
@@ -216,36 +217,53 @@ def _exit_of(status: str) -> int:
     return EXIT_DONE if status == "converged" else EXIT_NOT_CONVERGED
 
 
-def cmd_teach(args, interrupts=None) -> int:
-    """``uvservo teach``: record the goal where the robot stands and write the teaching."""
+@contextlib.contextmanager
+def _session(args, interrupts, banner: str, check=None):
+    """The pipeline built (and closed on every exit), the output staged (discarded unless committed), the servo.
+
+    Yields ``(setup, output, servo, record)``: ``record`` is the record of a
+    run that ends while teaching. ``check(resolved)`` runs before anything
+    is staged (a teaching that does not fit the config is refused there).
+    """
     from uvservo.output import OutputDir
     from uvservo.record import ServoRecord
-    from uvservo.servo import guarded
-    from uvservo.teaching import save_teaching
 
     _phase(interrupts, "setup")
     setup = _Setup(args, _confirm_of(args))
     with setup.pipeline:
+        if check is not None:
+            check(setup.resolved)
         output = OutputDir(args.out, overwrite=args.overwrite)
         try:
             servo = setup.servo()
             record = ServoRecord(config=setup.resolved)
-            _say(f"uvservo teach {args.config}: teaching the goal where the robot stands")
+            _say(banner)
             _phase(interrupts, "running")
-            ok, recording = guarded(record, setup.robot, servo.record_goal, "teaching", stop=True,
-                                    components=servo.components)
-            if interrupts is not None:
-                interrupts.hold()
-            if not ok:
-                _say(f"  status          {record.status}  ({record.reason})")
-                if record.traceback:
-                    _say(record.traceback.rstrip(), err=True)
-                return _exit_of(record.status) if record.status != "converged" else EXIT_NOT_CONVERGED
-            _phase(interrupts, "writing")
-            path = save_teaching(recording, output, setup.resolved)
+            yield setup, output, servo, record
         finally:
             if not output.committed:
                 output.discard()
+
+
+def cmd_teach(args, interrupts=None) -> int:
+    """``uvservo teach``: record the goal where the robot stands and write the teaching."""
+    from uvservo.servo import guarded
+    from uvservo.teaching import save_teaching
+
+    with _session(args, interrupts, f"uvservo teach {args.config}: teaching the goal where the robot stands") as (
+        setup, output, servo, record,
+    ):
+        ok, recording = guarded(record, setup.robot, servo.record_goal, "teaching", stop=True,
+                                components=servo.components)
+        if interrupts is not None:
+            interrupts.hold()
+        if not ok:
+            _say(f"  status          {record.status}  ({record.reason})")
+            if record.traceback:
+                _say(record.traceback.rstrip(), err=True)
+            return _exit_of(record.status) if record.status != "converged" else EXIT_NOT_CONVERGED
+        _phase(interrupts, "writing")
+        path = save_teaching(recording, output, setup.resolved)
     s = recording.settings
     _say(f"  taught          q_desired {[round(float(v), 6) for v in recording.q_desired]} rad")
     _say(f"  image noise     {s.noise_px:.3g} px (still frames {s.frame_noise_px:.3g} px); tolerance {s.tolerance_px:.3g} px")
@@ -260,41 +278,30 @@ def cmd_servo(args, interrupts=None) -> int:
     import numpy as np
 
     from uvservo.errors import OutputError
-    from uvservo.output import OutputDir
-    from uvservo.record import ServoRecord, json_dumps
+    from uvservo.record import json_dumps
     from uvservo.servo import guarded
     from uvservo.teaching import check_teaching, load_teaching
 
     _phase(interrupts, "setup")
     loaded = load_teaching(args.teaching)
-    setup = _Setup(args, _confirm_of(args))
-    with setup.pipeline:
-        check_teaching(loaded, setup.resolved)
-        output = OutputDir(args.out, overwrite=args.overwrite)
+    with _session(args, interrupts, f"uvservo servo {args.config} --teaching {args.teaching}",
+                  check=lambda resolved: check_teaching(loaded, resolved)) as (setup, output, servo, early):
+        ok, teaching = guarded(early, setup.robot, lambda: servo.teaching_from(loaded.recording), "teaching",
+                               components=servo.components)
+        record = servo.run(teaching) if ok else early
+        if interrupts is not None:
+            interrupts.hold()
+        _phase(interrupts, "writing")
+        summary = record.summary()
+        output.write("summary.json", json_dumps(summary) + "\n")
+        if record.traceback:
+            output.write("log.txt", record.traceback)
+        output.write("record.npz", lambda f: np.savez_compressed(f, **record.arrays()))
+        failure = None
         try:
-            servo = setup.servo()
-            early = ServoRecord(config=setup.resolved)
-            _say(f"uvservo servo {args.config} --teaching {args.teaching}")
-            _phase(interrupts, "running")
-            ok, teaching = guarded(early, setup.robot, lambda: servo.teaching_from(loaded.recording), "teaching",
-                                   components=servo.components)
-            record = servo.run(teaching) if ok else early
-            if interrupts is not None:
-                interrupts.hold()
-            _phase(interrupts, "writing")
-            summary = record.summary()
-            output.write("summary.json", json_dumps(summary) + "\n")
-            if record.traceback:
-                output.write("log.txt", record.traceback)
-            output.write("record.npz", lambda f: np.savez_compressed(f, **record.arrays()))
-            failure = None
-            try:
-                output.commit()
-            except OutputError as err:
-                failure = err
-        finally:
-            if not output.committed:
-                output.discard()
+            output.commit()
+        except OutputError as err:
+            failure = err
     _say(f"  status          {summary['status']}  ({summary['reason']})")
     _say(f"  iterations      {summary['iterations']}  (exploration episodes: {summary['explorations']})")
     error = summary["final_feature_error"]
