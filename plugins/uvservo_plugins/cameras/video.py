@@ -62,9 +62,8 @@ class VideoCameraConfig(ComponentConfig):
         "file's path (or an image sequence such as 'frames/%04d.png'), or a stream URL ('rtsp://...', "
         "'http://...'); 'test-pattern' (the default) a still synthetic image, for trying a pipeline without a camera",
     )
-    image_width_px: int | None = Field(
-        None, gt=0, description="frame width to ask the device for (it may give another: image_size is what it gives)"
-    )
+    image_width_px: int | None = Field(None, gt=0, description="frame width to ask the device for (it may give "
+                                       "another: image_size is what it gives)")
     image_height_px: int | None = Field(None, gt=0, description="frame height to ask the device for")
     fps: float | None = Field(None, gt=0, description="frame rate to ask the device for, frames per second")
     flush_frames: int = Field(
