@@ -36,6 +36,7 @@ __all__ = [
     "DEFAULT_DICTIONARY",
     "BOX_FACES",
     "TagFace",
+    "TagGrid",
     "TagTarget",
     "dictionary_names",
     "aruco_dictionary",
@@ -334,6 +335,29 @@ def tag_board(
     return _target([face], dictionary, tag_size_m)
 
 
+@dataclass(frozen=True)
+class TagGrid:
+    """The grid of tags on each face of a non-planar target (the parameters of :func:`tag_board`, for every face).
+
+    ``box_target`` and ``angled_boards`` take these as keywords; an unknown one is a TypeError naming it.
+    """
+
+    rows: int = 2
+    cols: int = 2
+    tag_size_m: float = 0.05
+    gap_m: float | None = None
+    margin_m: float | None = None
+    first_id: int = 0
+    dictionary: str = DEFAULT_DICTIONARY
+    pixels_per_cell: int = 16
+
+    def face(self, T_target_face: np.ndarray, first_id: int, extent_m: tuple[float, float] | None = None) -> TagFace:
+        """One face of this grid whose first tag is ``first_id``, over ``extent_m`` (its tags centred) if given."""
+        gap, margin = _defaults(self.tag_size_m, self.gap_m, self.margin_m, self.dictionary)
+        return _face(T_target_face, self.rows, self.cols, first_id, self.tag_size_m, gap, margin, self.dictionary,
+                     self.pixels_per_cell, extent_m)
+
+
 #: a box's faces by name: (outward normal, face x axis, face y axis) in the target frame (x right, y down, z ahead)
 BOX_FACES: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]] = {
     "front": ((0, 0, -1), (1, 0, 0), (0, 1, 0)),
@@ -348,14 +372,7 @@ BOX_FACES: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], tuple[int
 def box_target(
     box_size_m: tuple[float, float, float] = (0.16, 0.16, 0.16),
     faces: tuple[str, ...] = ("front", "right", "top"),
-    rows: int = 2,
-    cols: int = 2,
-    tag_size_m: float = 0.05,
-    gap_m: float | None = None,
-    margin_m: float | None = None,
-    first_id: int = 0,
-    dictionary: str = DEFAULT_DICTIONARY,
-    pixels_per_cell: int = 16,
+    **grid,
 ) -> TagTarget:
     """A box with a ``rows x cols`` grid of tags centred on each of ``faces``: a non-planar target.
 
@@ -366,8 +383,9 @@ def box_target(
     faces : tuple of str
         Which faces carry tags, among :data:`BOX_FACES` ("front" faces -z, "top" faces -y, "right" +x, ...).
         Tag ids run face by face in this order, row by row on each face, from ``first_id``.
-    rows, cols, tag_size_m, gap_m, margin_m, dictionary, pixels_per_cell
-        As :func:`tag_board`, for every face.
+    **grid
+        The tags' grid on every face (:class:`TagGrid`: rows, cols, tag_size_m, gap_m, margin_m, first_id,
+        dictionary, pixels_per_cell; 2 x 2 tags of 0.05 m by default).
 
     Returns
     -------
@@ -381,33 +399,24 @@ def box_target(
     unknown = [f for f in faces if f not in BOX_FACES]
     if unknown or not faces or len(set(faces)) != len(faces):
         raise ValueError(f"faces must be distinct names among {', '.join(BOX_FACES)}; got {list(faces)}")
-    gap, margin = _defaults(tag_size_m, gap_m, margin_m, dictionary)
-    built, next_id = [], first_id
+    g = TagGrid(**grid)
+    built, next_id = [], g.first_id
     for name in faces:
         n, x, y = (np.array(v, dtype=float) for v in BOX_FACES[name])
         z = -n
         width, height = float(np.abs(x) @ size), float(np.abs(y) @ size)
-        face = _face(
-            np.eye(4), rows, cols, next_id, tag_size_m, gap, margin, dictionary, pixels_per_cell, (width, height)
-        )
+        face = g.face(np.eye(4), next_id, (width, height))
         # centred on the box's face (the texture's whole pixels may make it a fraction of a pixel larger or smaller)
         w, h = face.size_m
         T = make_transform(np.column_stack([x, y, z]), n * (np.abs(n) @ size) / 2 - x * w / 2 - y * h / 2)
         built.append(TagFace(T, face.texture, face.pixels_per_m, face.tag_ids, face.corners_face))
-        next_id += rows * cols
-    return _target(built, dictionary, tag_size_m)
+        next_id += g.rows * g.cols
+    return _target(built, g.dictionary, g.tag_size_m)
 
 
 def angled_boards(
     fold_deg: float = 60.0,
-    rows: int = 2,
-    cols: int = 2,
-    tag_size_m: float = 0.05,
-    gap_m: float | None = None,
-    margin_m: float | None = None,
-    first_id: int = 0,
-    dictionary: str = DEFAULT_DICTIONARY,
-    pixels_per_cell: int = 16,
+    **grid,
 ) -> TagTarget:
     """Two boards meeting at a vertical hinge that points toward the viewer, like a roof's ridge: a non-planar target.
 
@@ -417,8 +426,8 @@ def angled_boards(
         How far from flat: each board is turned by ``fold_deg / 2`` about the hinge (the target's y axis),
         its outer edge away from the viewer at -z (to +z); in (0, 180). Both boards face the viewer while it
         stays within ``90 - fold_deg / 2`` degrees of the target's -z axis.
-    rows, cols, tag_size_m, gap_m, margin_m, first_id, dictionary, pixels_per_cell
-        As :func:`tag_board`, for each board; the left board's tags come first.
+    **grid
+        The tags' grid on each board (:class:`TagGrid`); the left board's tags come first.
 
     Returns
     -------
@@ -427,16 +436,16 @@ def angled_boards(
     """
     if not 0.0 < fold_deg < 180.0:
         raise ValueError(f"fold_deg must lie in (0, 180) degrees, got {fold_deg}")
-    gap, margin = _defaults(tag_size_m, gap_m, margin_m, dictionary)
-    left = _face(np.eye(4), rows, cols, first_id, tag_size_m, gap, margin, dictionary, pixels_per_cell)
+    g = TagGrid(**grid)
+    left = g.face(np.eye(4), g.first_id)
     width = left.size_m[0]
     half = fold_deg / 2.0
     # the left board ends at the hinge; turning about y by +half takes its outer edge to +z, away from the viewer
     T_left = make_transform(euler_xyz_deg([0.0, half, 0.0])) @ make_transform(None, np.array([-width, 0.0, 0.0]))
     T_right = make_transform(euler_xyz_deg([0.0, -half, 0.0]))
     left = TagFace(T_left, left.texture, left.pixels_per_m, left.tag_ids, left.corners_face)
-    right = _face(T_right, rows, cols, first_id + rows * cols, tag_size_m, gap, margin, dictionary, pixels_per_cell)
-    return _target([left, right], dictionary, tag_size_m)
+    right = g.face(T_right, g.first_id + g.rows * g.cols)
+    return _target([left, right], g.dictionary, g.tag_size_m)
 
 
 def render_target(
