@@ -17,21 +17,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "sweeps" / "small.toml"
-# what the CLI's main does: a Ctrl-C before a handler runs (while Python imports) exits 1 without a traceback
-SCRIPT = """
-import sys
-try:
-    import argparse
-    from uvservo.study.commands import add_commands
-    p = argparse.ArgumentParser()
-    add_commands(p.add_subparsers(dest="c"))
-    a = p.parse_args(sys.argv[1:])
-    code = a.func(a)
-except KeyboardInterrupt:
-    print("interrupted before the study started", file=sys.stderr)
-    code = 1
-sys.exit(code)
-"""
+# what the ``uvservo`` console script runs: uvservo.cli.main keeps its signal handlers until the process exits, so a
+# second signal while the study exits is noted, not fatal (as tests/test_cli_signals.py's console runs do)
+SCRIPT = "import sys; sys.argv[0] = 'uvservo'; from uvservo.cli import main; sys.exit(main())"
 
 
 def _signal_at(argv, delay_s, signals):
@@ -100,3 +88,55 @@ def test_a_signal_at_any_moment_of_a_reproduction_keeps_every_run_whole(tmp_path
     code, stdout, stderr = _signal_at(argv, 0, [])
     assert code == 0, stderr
     assert "2 of 2 runs end as the paper reports" in stdout
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_a_study_reports_is_noted_never_fatal(capsys, sig):
+    """After hold() (the results are written; the outcome is being reported) a signal interrupts nothing, even one
+    whose handler before the command was the default (SIGTERM's ends the process); the handlers are given back after."""
+    from uvservo.study.commands import Interrupts
+
+    class Outer:
+        held = False
+
+        def hold(self):
+            self.held = True
+
+    before = signal.getsignal(sig)
+    outer = Outer()
+    with Interrupts(outer) as interrupts:
+        interrupts.hold()
+        signal.raise_signal(sig)
+        signal.raise_signal(sig)
+        assert interrupts.late == [sig, sig] and not interrupts.raised
+    assert outer.held and signal.getsignal(sig) is before
+    assert f"uvservo: {sig.name} received while the study's results were written or reported" in capsys.readouterr().err
+
+
+def test_the_first_signal_of_a_study_interrupts_and_later_ones_are_noted():
+    from uvservo.study.commands import Interrupts
+
+    with pytest.raises(KeyboardInterrupt), Interrupts() as interrupts:
+        try:
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(1)  # the handler raises here at the latest
+        finally:
+            signal.raise_signal(signal.SIGTERM)
+    assert interrupts.raised and interrupts.late == [signal.SIGTERM]
+
+
+def test_after_a_study_a_signal_while_the_process_exits_is_ignored_not_fatal():
+    """Python's shutdown resets Python signal handlers to SIG_DFL, under which a late SIGTERM or SIGINT kills a process
+    whose results are all written; after a study they are ignored from the exit handlers on."""
+    script = (
+        "import atexit, signal\n"
+        "atexit.register(lambda: print('at exit', signal.getsignal(signal.SIGTERM) is signal.SIG_IGN, "
+        "signal.getsignal(signal.SIGINT) is signal.SIG_IGN, flush=True))\n"
+        "from uvservo.study.commands import Interrupts\n"
+        "with Interrupts():\n"
+        "    pass\n"
+        "signal.signal(signal.SIGTERM, lambda *a: None)\n"
+        "print('after', signal.getsignal(signal.SIGTERM) is signal.SIG_IGN, flush=True)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout == "after False\nat exit True True\n", proc.stdout + proc.stderr

@@ -20,11 +20,16 @@ Exit codes:
 
 SIGINT, SIGTERM and SIGHUP (a closed terminal) interrupt: the first stops the
 study as Ctrl-C does; later ones, and any while the final files are being
-written, wait until the files are complete.
+written or the outcome reported, are noted on stderr and change nothing: the
+handlers in place before the command are given back only once it has
+reported, and while the process exits after a study a signal is ignored
+(Python's shutdown would otherwise reset its handlers to the default, under
+which a late signal kills the process and replaces the exit code).
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import sys
@@ -38,21 +43,47 @@ EXIT_OK, EXIT_NOT_OK, EXIT_COMPONENT_ERROR = 0, 1, 3
 
 
 class Interrupts:
-    """SIGINT, SIGTERM and SIGHUP as Ctrl-C, once; later ones are noted in :attr:`pending` and do not interrupt."""
+    """SIGINT, SIGTERM and SIGHUP as Ctrl-C, once; later ones, and any after :meth:`hold`, are noted and do not interrupt.
+
+    Parameters
+    ----------
+    outer : object, optional
+        The command line's own interrupt handling (``args.interrupts`` of
+        ``uvservo.cli.main``), whose handlers are the ones given back on
+        leaving: it is told to :meth:`hold` as well, so that a signal after
+        the study reported cannot interrupt what is left of the command.
+
+    Attributes
+    ----------
+    raised : bool
+        The first signal raised KeyboardInterrupt.
+    late : list of int
+        The signals noted without interrupting (after the first, or after :meth:`hold`).
+    """
 
     SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
-    def __init__(self):
-        self.raised = False
-        self.pending: int | None = None
+    def __init__(self, outer=None):
+        self.raised = self.held = False
+        self.late: list[int] = []
+        self._outer = outer
         self._previous: dict = {}
 
+    @property
+    def pending(self) -> int | None:
+        """The last signal noted without interrupting (None: none was)."""
+        return self.late[-1] if self.late else None
+
     def _handle(self, signum, frame) -> None:
-        if self.raised:
-            self.pending = signum
+        if self.raised or self.held:
+            self.late.append(signum)
             return
         self.raised = True
         raise KeyboardInterrupt
+
+    def hold(self) -> None:
+        """From now on every signal is noted, never raised: the study's results are written and being reported."""
+        self.held = True
 
     def __enter__(self) -> "Interrupts":
         for s in self.SIGNALS:
@@ -63,8 +94,36 @@ class Interrupts:
         return self
 
     def __exit__(self, *exc) -> None:
+        self.held = True  # what is left until the handlers are given back is the exit itself
+        if self.late:
+            names = ", ".join(dict.fromkeys(signal.Signals(s).name for s in self.late))
+            print(f"uvservo: {names} received while the study's results were written or reported; "
+                  "ignored, what was written is complete", file=sys.stderr, flush=True)
+        hold = getattr(self._outer, "hold", None)
+        if callable(hold):
+            hold()
         for s, handler in self._previous.items():
             signal.signal(s, handler)
+        _ignore_signals_at_exit()
+
+
+_AT_EXIT: list[bool] = []
+
+
+def _ignore_signals_at_exit() -> None:
+    """Once per process: at exit, ignore the signals that have Python handlers (shutdown resets those to SIG_DFL)."""
+    if not _AT_EXIT:
+        _AT_EXIT.append(True)
+        atexit.register(_ignore_python_handled_signals)
+
+
+def _ignore_python_handled_signals() -> None:
+    for s in Interrupts.SIGNALS:
+        try:
+            if callable(signal.getsignal(s)):
+                signal.signal(s, signal.SIG_IGN)
+        except (OSError, ValueError):  # not the main thread
+            pass
 
 
 def _fmt(value, spec: str) -> str:
@@ -84,11 +143,12 @@ def _cmd_reproduce(args) -> int:
     _positive_workers(args.workers)
     out = Path(args.out)
     configs = Path(args.configs) if args.configs else CONFIGS
-    with Interrupts():
+    with Interrupts(getattr(args, "interrupts", None)) as interrupts:
         try:
             rows = reproduce(out, args.robot, only=args.only, nu=not args.no_nu, workers=args.workers, configs=configs,
                              overwrite=args.overwrite)
         except Interrupted as err:
+            interrupts.hold()
             if err.written:
                 print(f"uvservo: interrupted after every run and the table were written to {out}", file=sys.stderr)
             else:
@@ -96,17 +156,19 @@ def _cmd_reproduce(args) -> int:
                       "run the same command to resume", file=sys.stderr)
             return EXIT_NOT_OK
         except KeyboardInterrupt:
+            interrupts.hold()
             print(f"uvservo: interrupted; the runs that finished are kept in {out / 'runs'}", file=sys.stderr)
             return EXIT_NOT_OK
-    if args.update_doc:
-        update_doc(args.update_doc, args.robot, rows)
-        print(f"wrote the {args.robot} table into {args.update_doc}")
-    claimed = [r for r in rows if r.paper]
-    print(f"{'experiment':<40} {'status':<16} {'iterations':>10}  {'paper':<10} as in paper")
-    for r in rows:
-        print(f"{r.experiment:<40} {r.status:<16} {r.iterations:>10}  {r.paper or '-':<10} {r.as_in_paper or '-'}")
-    agree = sum(r.as_in_paper == "yes" for r in claimed)
-    print(f"{agree} of {len(claimed)} runs end as the paper reports; table in {out / 'summary.md'}")
+        interrupts.hold()
+        if args.update_doc:
+            update_doc(args.update_doc, args.robot, rows)
+            print(f"wrote the {args.robot} table into {args.update_doc}")
+        claimed = [r for r in rows if r.paper]
+        print(f"{'experiment':<40} {'status':<16} {'iterations':>10}  {'paper':<10} as in paper")
+        for r in rows:
+            print(f"{r.experiment:<40} {r.status:<16} {r.iterations:>10}  {r.paper or '-':<10} {r.as_in_paper or '-'}")
+        agree = sum(r.as_in_paper == "yes" for r in claimed)
+        print(f"{agree} of {len(claimed)} runs end as the paper reports; table in {out / 'summary.md'}")
     return EXIT_OK if agree == len(claimed) else EXIT_NOT_OK
 
 
@@ -117,28 +179,32 @@ def _cmd_compare(args) -> int:
 
     _positive_workers(args.workers)
     out = Path(args.out)
-    with Interrupts():
+    with Interrupts(getattr(args, "interrupts", None)) as interrupts:
         try:
             rows = compare(
                 args.config, args.vary, out, overrides=args.set, adds=args.add, workers=args.workers,
                 figures=not args.no_figures, command=getattr(args, "command_line", ""), overwrite=args.overwrite,
             )
         except Interrupted as err:
+            interrupts.hold()
             print(f"uvservo: interrupted; the {err.finished} of {err.total} variants that finished are in {out / 'variants'} "
                   f"(table in {out / 'summary.md'})", file=sys.stderr)
             return EXIT_NOT_OK
         except KeyboardInterrupt:
+            interrupts.hold()
             print("uvservo: interrupted before any variant finished; nothing was written", file=sys.stderr)
             return EXIT_NOT_OK
-    width = max(len(r.variant) for r in rows)
-    print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} {'retreat (mm)':>12}")
-    for r in rows:
-        print(
-            f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, '.3f'):>14} "
-            f"{_fmt(r.rotation_error_deg, '.4f'):>15} {_fmt(r.max_retreat_mm, '.1f'):>12}"
-        )
-    where = f"table in {out / 'summary.md'} and {out / 'summary.csv'}"
-    print(where + ("" if args.no_figures else f"; figures in {out / 'figures'}"))
+        interrupts.hold()
+        width = max(len(r.variant) for r in rows)
+        print(f"{'variant':<{width}}  {'status':<20} {'iterations':>10} {'position (mm)':>14} {'rotation (deg)':>15} "
+              f"{'retreat (mm)':>12}")
+        for r in rows:
+            print(
+                f"{r.variant:<{width}}  {r.status:<20} {r.iterations:>10} {_fmt(r.position_error_mm, '.3f'):>14} "
+                f"{_fmt(r.rotation_error_deg, '.4f'):>15} {_fmt(r.max_retreat_mm, '.1f'):>12}"
+            )
+        where = f"table in {out / 'summary.md'} and {out / 'summary.csv'}"
+        print(where + ("" if args.no_figures else f"; figures in {out / 'figures'}"))
     return EXIT_COMPONENT_ERROR if any(r.status == "component_error" for r in rows) else EXIT_OK
 
 
@@ -148,20 +214,22 @@ def _cmd_sweep(args) -> int:
     from uvservo.study.sweep import rerun_trial, run_sweep
 
     _positive_workers(args.workers)
-    with Interrupts():
+    with Interrupts(getattr(args, "interrupts", None)) as interrupts:
         try:
-            return _sweep(args, load_sweep(args.sweep), rerun_trial, run_sweep)
+            return _sweep(args, load_sweep(args.sweep), rerun_trial, run_sweep, interrupts)
         except KeyboardInterrupt:  # before the trials ran, or in --trial's one run: nothing half written
+            interrupts.hold()
             print("uvservo: interrupted before the sweep's trials ran; the stored trials are as they were", file=sys.stderr)
             return EXIT_NOT_OK
 
 
-def _sweep(args, sweep, rerun_trial, run_sweep) -> int:
+def _sweep(args, sweep, rerun_trial, run_sweep, interrupts: Interrupts) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweeps" / Path(args.sweep).stem
     if args.trial is not None:
         if args.scheduler or args.dask or args.limit is not None:
             raise ConfigError("--trial runs one trial here: it takes no --scheduler, --dask or --limit")
         rerun = rerun_trial(sweep, args.trial, out)
+        interrupts.hold()
         row = rerun.row
         print(f"trial {row['trial']} (index {row['index']}): method {row['method']}, scenario {row['scenario']}, "
               f"condition {row['condition']}, seed {row['seed']}")
@@ -183,6 +251,7 @@ def _sweep(args, sweep, rerun_trial, run_sweep) -> int:
         sweep, out, workers=workers, scheduler=args.scheduler, dask_local=args.dask == "local",
         records=args.records, limit=args.limit, figures=not args.no_figures, command=getattr(args, "command_line", ""),
     )
+    interrupts.hold()
     for s in outcome.statistics:
         rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
         print(

@@ -182,23 +182,25 @@ def run_sweep(
                                lost=[t.id for t in trials if t.id in set(lost)])
         outcome.statistics = method_statistics(ordered, list(sweep.methods), len(sweep.conditions))
         _write_report(sweep, out, outcome, command, where, figures)
-    outcome.interrupted = outcome.interrupted or held.received is not None
-    if lost:
-        print(f"lost {len(lost)} trial(s) with a worker process that died ({', '.join(outcome.lost[:5])}"
-              f"{', ...' if len(lost) > 5 else ''}): counted as failures '{LOST}'; run the same command to run them",
-              file=stream, flush=True)
-    if outcome.interrupted:
+        # the report too: a signal now is noted, and said, but cannot cut the lines short
+        outcome.interrupted = outcome.interrupted or held.received is not None
+        if lost:
+            print(f"lost {len(lost)} trial(s) with a worker process that died ({', '.join(outcome.lost[:5])}"
+                  f"{', ...' if len(lost) > 5 else ''}): counted as failures '{LOST}'; run the same command to run them",
+                  file=stream, flush=True)
+        if outcome.interrupted:
+            print(
+                f"interrupted: {outcome.finished} of {len(trials)} trials are finished and kept; run the same command to resume",
+                file=stream,
+                flush=True,
+            )
         print(
-            f"interrupted: {outcome.finished} of {len(trials)} trials are finished and kept; run the same command to resume",
+            f"wrote {out / 'trials.csv'}, {out / 'summary.md'}" + (f" and {out / 'figures'}" if figures and ordered else "")
+            + f" ({wall:.1f} s for {outcome.ran} trial(s))",
             file=stream,
             flush=True,
         )
-    print(
-        f"wrote {out / 'trials.csv'}, {out / 'summary.md'}" + (f" and {out / 'figures'}" if figures and ordered else "")
-        + f" ({wall:.1f} s for {outcome.ran} trial(s))",
-        file=stream,
-        flush=True,
-    )
+    outcome.interrupted = outcome.interrupted or held.received is not None
     return outcome
 
 
