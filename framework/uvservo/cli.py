@@ -55,6 +55,7 @@ from pathlib import Path  # noqa: E402
 __all__ = ["main", "build_parser"]
 
 from uvservo.exits import (  # noqa: E402  (standard library only)
+    INTERRUPTING_SIGNALS,
     EXIT_CODES,
     EXIT_COMPONENT_ERROR,
     EXIT_CONVERGED,
@@ -63,10 +64,11 @@ from uvservo.exits import (  # noqa: E402  (standard library only)
     EXIT_USAGE,
     run_exit_code,
 )
+from uvservo.exits import ignore_signals_at_exit  # noqa: E402
 from uvservo.exits import say as _say  # noqa: E402
 
 #: the signals that interrupt a command: Ctrl-C, kill, a closed terminal
-_SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGINT", "SIGTERM", "SIGHUP")) if s is not None)
+_SIGNALS = INTERRUPTING_SIGNALS
 
 
 def _cmd_list(args) -> int:
@@ -491,6 +493,8 @@ def main(argv: list[str] | None = None) -> int:
         interrupts.hold()
         if argv is not None:
             interrupts.restore()
+        else:  # the console script: a signal while Python shuts down must not replace the exit code
+            ignore_signals_at_exit()
     interrupts.report()
     return code
 

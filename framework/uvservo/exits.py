@@ -9,17 +9,43 @@ when.
 
 from __future__ import annotations
 
+import atexit
 import os
+import signal
 import sys
 
 __all__ = [
     "EXIT_CONVERGED", "EXIT_NOT_CONVERGED", "EXIT_USAGE", "EXIT_COMPONENT_ERROR", "EXIT_OUTPUT_ERROR", "EXIT_CODES",
-    "say", "run_exit_code",
+    "say", "run_exit_code", "INTERRUPTING_SIGNALS", "ignore_signals_at_exit",
 ]
 
 EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR, EXIT_OUTPUT_ERROR = 0, 1, 2, 3, 4
 #: every exit code a command returns
 EXIT_CODES = (EXIT_CONVERGED, EXIT_NOT_CONVERGED, EXIT_USAGE, EXIT_COMPONENT_ERROR, EXIT_OUTPUT_ERROR)
+#: the signals that interrupt a command: Ctrl-C, kill, a closed terminal
+INTERRUPTING_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+_AT_EXIT: list[bool] = []
+
+
+def ignore_signals_at_exit() -> None:
+    """Once per process: as it exits, ignore the interrupting signals that have Python handlers.
+
+    Python's shutdown puts such handlers back to the default, so a late
+    signal would kill a process whose results are all written and replace
+    its exit code; an ignored signal is left ignored.
+    """
+    if not _AT_EXIT:
+        _AT_EXIT.append(True)
+        atexit.register(_ignore_python_handled_signals)
+
+
+def _ignore_python_handled_signals() -> None:
+    for s in INTERRUPTING_SIGNALS:
+        try:
+            if callable(signal.getsignal(s)):
+                signal.signal(s, signal.SIG_IGN)
+        except (OSError, ValueError):  # not the main thread
+            pass
 
 
 def say(text: str = "", err: bool = False) -> None:

@@ -29,13 +29,13 @@ which a late signal kills the process and replaces the exit code).
 
 from __future__ import annotations
 
-import atexit
 import os
 import signal
 import sys
 from pathlib import Path
 
 from uvservo.errors import ConfigError
+from uvservo.exits import INTERRUPTING_SIGNALS, ignore_signals_at_exit
 
 __all__ = ["add_commands", "Interrupts", "EXIT_OK", "EXIT_NOT_OK", "EXIT_COMPONENT_ERROR"]
 
@@ -61,7 +61,7 @@ class Interrupts:
         The signals noted without interrupting (after the first, or after :meth:`hold`).
     """
 
-    SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+    SIGNALS = INTERRUPTING_SIGNALS
 
     def __init__(self, outer=None):
         self.raised = self.held = False
@@ -104,26 +104,7 @@ class Interrupts:
             hold()
         for s, handler in self._previous.items():
             signal.signal(s, handler)
-        _ignore_signals_at_exit()
-
-
-_AT_EXIT: list[bool] = []
-
-
-def _ignore_signals_at_exit() -> None:
-    """Once per process: at exit, ignore the signals that have Python handlers (shutdown resets those to SIG_DFL)."""
-    if not _AT_EXIT:
-        _AT_EXIT.append(True)
-        atexit.register(_ignore_python_handled_signals)
-
-
-def _ignore_python_handled_signals() -> None:
-    for s in Interrupts.SIGNALS:
-        try:
-            if callable(signal.getsignal(s)):
-                signal.signal(s, signal.SIG_IGN)
-        except (OSError, ValueError):  # not the main thread
-            pass
+        ignore_signals_at_exit()
 
 
 def _fmt(value, spec: str) -> str:
