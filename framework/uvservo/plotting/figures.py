@@ -297,10 +297,19 @@ def _element_names(M: int) -> list[str]:
     return [f"s{m + 1}" for m in range(M)]
 
 
-def tensor_elements_figure(run: RunData, title: str | None = None):
+def tensor_elements_figure(run: RunData, title: str | None = None, labelled: int = 4):
     """Fig. 2: (a) the camera path with the initial, a middle and the desired camera; (b) every feature element
-    along it, normalized by its largest absolute value over the path."""
-    fig = new_figure(14.0, 6.0, left=0.03, right=0.86, bottom=0.1, top=0.88, wspace=0.15)
+    along it, normalized by its largest absolute value over the path.
+
+    The elements are told apart by a colour bar of their names (one colour
+    per element, in order); the ``labelled`` elements that change most along
+    the path are also named at the end of their lines.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import BoundaryNorm
+
+    fig = new_figure(14.0, 6.0, left=0.03, right=0.88, bottom=0.1, top=0.88, wspace=0.15)
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     camera_path_panel(ax3, run, middle=True)
     ax3.set_title("(a) camera path: initial (blue), halfway (black), desired (red)")
@@ -308,28 +317,41 @@ def tensor_elements_figure(run: RunData, title: str | None = None):
     s = run.arrays.get("s")
     ax.set_ylabel("element / max |element| (unitless)")
     ax.set_title("(b) feature elements along the path, each normalized by its max |value|")
-    if s is None or len(s) == 0:
+    if s is None or len(s) == 0 or s.ndim != 2:
         _no_data(ax, "no features recorded")
     else:
         finite = np.all(np.isfinite(s), axis=1)
-        if run.has_truth and len(run.arrays["true_T_world_cam"]) == len(s):
-            x = _travelled_m(run.arrays["true_T_world_cam"])[finite]
+        T = run.arrays.get("true_T_world_cam")
+        if T is not None and len(T) == len(s) and len(T):
+            x = _travelled_m(T)[finite]
             ax.set_xlabel("distance travelled by the camera centre (m)")
         else:
             x = np.arange(len(s))[finite]
             ax.set_xlabel("iteration k")
         s = s[finite]
-        scale = np.max(np.abs(s), axis=0)
+        M = s.shape[1]
+        scale = np.max(np.abs(s), axis=0) if len(s) else np.zeros(M)
         normalized = np.divide(s, scale, out=np.zeros_like(s), where=scale > 0)
-        names = _element_names(s.shape[1])
-        import matplotlib
-
-        cmap = matplotlib.colormaps["turbo"]
-        for m in range(s.shape[1]):
-            ax.plot(x, normalized[:, m], lw=1.0, color=cmap(m / max(1, s.shape[1] - 1)), label=names[m])
+        names = _element_names(M)
+        cmap = colormaps["turbo"].resampled(M)
+        for m in range(M):
+            ax.plot(x, normalized[:, m], lw=1.0, color=cmap(m))
+        if len(s):
+            change, placed = np.ptp(normalized, axis=0), []
+            for m in np.argsort(-change, kind="stable"):
+                if len(placed) == labelled:
+                    break
+                if any(abs(normalized[-1, m] - y) < 0.1 for y in placed):
+                    continue  # a label already sits there
+                placed.append(normalized[-1, m])
+                ax.annotate(names[m], (x[-1], normalized[-1, m]), xytext=(4, 0), textcoords="offset points",
+                            fontsize=8, color=cmap(m), va="center")
         ax.set_ylim(-1.05, 1.05)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6, ncol=3, loc="center left", bbox_to_anchor=(1.01, 0.5))
+        bar = fig.colorbar(ScalarMappable(norm=BoundaryNorm(np.arange(M + 1) - 0.5, M), cmap=cmap), ax=ax,
+                           fraction=0.05, pad=0.06, ticks=np.arange(M))
+        bar.ax.set_yticklabels(names, fontsize=7 if M <= 30 else 5)
+        bar.set_label("element (one colour each)", fontsize=8)
     fig.suptitle(title or f"{run.label}: feature elements along the servo path (cf. the paper's Fig. 2)", fontsize=12)
     return fig
 

@@ -15,7 +15,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from uvservo.plotting import equal_axes_3d, new_figure
+from uvservo.plotting import equal_axes_3d, new_figure, tensor_elements_figure
 
 __all__ = [
     "relative_feature_error",
@@ -26,7 +26,6 @@ __all__ = [
     "camera_path_figure",
     "image_paths_figure",
     "compare_figures",
-    "tensor_elements_figure",
     "reproduction_figures",
     "success_by_roll_figure",
     "iterations_by_roll_figure",
@@ -194,74 +193,6 @@ def compare_figures(runs, write: Write, subtitle: str = "") -> list[str]:
 
 
 # ---------------------------------------------------------------- reproduce
-def _element_names(M: int) -> list[str]:
-    if M == 27:  # T[i, j, k] = T_i^{jk}, 1-based as the paper prints them
-        return [f"$T_{i + 1}^{{{j + 1}{k + 1}}}$" for i in range(3) for j in range(3) for k in range(3)]
-    return [f"s{m + 1}" for m in range(M)]
-
-
-def tensor_elements_figure(run, title: str | None = None, labelled: int = 4):
-    """Fig. 2: (a) the camera path with the initial, a middle and the desired camera; (b) every feature element
-    along it, normalized by its largest absolute value over the path.
-
-    The elements are told apart by a colour bar of their names (one colour
-    per element, in order); the ``labelled`` elements that change most along
-    the path are also named at the end of their lines.
-    """
-    from matplotlib import colormaps
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import BoundaryNorm
-
-    from uvservo.plotting import camera_path_panel
-
-    fig = new_figure(14.0, 6.0, left=0.03, right=0.88, bottom=0.1, top=0.88, wspace=0.15)
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    camera_path_panel(ax3, run, middle=True)
-    ax3.set_title("(a) camera path: initial (blue), halfway (black), desired (red)")
-    ax = fig.add_subplot(1, 2, 2)
-    s = run.arrays.get("s")
-    ax.set_ylabel("element / max |element| (unitless)")
-    ax.set_title("(b) feature elements along the path, each normalized by its max |value|")
-    if s is None or len(s) == 0 or s.ndim != 2:
-        ax.text(0.5, 0.5, "no features recorded", ha="center", va="center", transform=ax.transAxes, fontsize=9, color="0.4")
-    else:
-        finite = np.all(np.isfinite(s), axis=1)
-        T = run.arrays.get("true_T_world_cam")
-        if T is not None and len(T) == len(s) and len(T):
-            travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1))])
-            x = travelled[finite]
-            ax.set_xlabel("distance travelled by the camera centre (m)")
-        else:
-            x = np.arange(len(s))[finite]
-            ax.set_xlabel("iteration k")
-        s = s[finite]
-        M = s.shape[1]
-        scale = np.max(np.abs(s), axis=0) if len(s) else np.zeros(M)
-        normalized = np.divide(s, scale, out=np.zeros_like(s), where=scale > 0)
-        names = _element_names(M)
-        cmap = colormaps["turbo"].resampled(M)
-        for m in range(M):
-            ax.plot(x, normalized[:, m], lw=1.0, color=cmap(m))
-        if len(s):
-            change, placed = np.ptp(normalized, axis=0), []
-            for m in np.argsort(-change, kind="stable"):
-                if len(placed) == labelled:
-                    break
-                if any(abs(normalized[-1, m] - y) < 0.1 for y in placed):
-                    continue  # a label already sits there
-                placed.append(normalized[-1, m])
-                ax.annotate(names[m], (x[-1], normalized[-1, m]), xytext=(4, 0), textcoords="offset points",
-                            fontsize=8, color=cmap(m), va="center")
-        ax.set_ylim(-1.05, 1.05)
-        ax.grid(True, alpha=0.3)
-        bar = fig.colorbar(ScalarMappable(norm=BoundaryNorm(np.arange(M + 1) - 0.5, M), cmap=cmap), ax=ax,
-                           fraction=0.05, pad=0.06, ticks=np.arange(M))
-        bar.ax.set_yticklabels(names, fontsize=7 if M <= 30 else 5)
-        bar.set_label("element (one colour each)", fontsize=8)
-    fig.suptitle(title or f"{run.label}: feature elements along the servo path (cf. the paper's Fig. 2)", fontsize=12)
-    return fig
-
-
 #: paper figure number of each experiment key, for the figure file names
 FIGURE_NUMBER = {"B": 3, "C": 4, "D": 5, "D_beta0.1": 6, "D_beta0.9": 6, "D_beta0.9_fast": 6, "E": 7, "F": 8, "F_beta0": 8, "F_beta1": 8}
 
