@@ -32,21 +32,31 @@ _PUBLIC = {
     "uvservo.errors": "UvservoError ConfigError RegistryError UnknownComponentError ServoFault "
     "DegenerateGeometryError LostFeaturesError SingularJacobianError UnreachableError JointLimitError OutputError ComponentFault",
 }
-_WHERE = {name: module for module, names in _PUBLIC.items() for name in names.split()}
+def lazy_names(package: str, public: dict[str, str], namespace: dict):
+    """``(__getattr__, __dir__)`` of a package whose public names load from their modules on first use.
 
-__all__ = ["__version__", *_WHERE]
+    ``public`` maps a module to the space-separated names it defines;
+    ``namespace`` is the package's ``globals()``, where each name is kept
+    once looked up. ``uvservo`` and ``uvservo.study`` use it, so that
+    importing them (or ``uvservo.cli``) loads nothing else.
+    """
+    where = {name: module for module, names in public.items() for name in names.split()}
+
+    def __getattr__(name: str):
+        module = where.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        import importlib
+
+        value = getattr(importlib.import_module(module), name)
+        namespace[name] = value  # looked up once
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted({*namespace, *where})
+
+    return __getattr__, __dir__
 
 
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'uvservo' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # looked up once
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_WHERE})
+__getattr__, __dir__ = lazy_names("uvservo", _PUBLIC, globals())
+__all__ = ["__version__", "lazy_names", *(n for names in _PUBLIC.values() for n in names.split())]

@@ -23,26 +23,13 @@ importing :mod:`uvservo.study.commands` (for ``uvservo --help``) stays cheap.
 
 from __future__ import annotations
 
+from uvservo import lazy_names
+
 #: module -> the public names it defines, loaded on first use
 _PUBLIC = {
     "uvservo.study.core": "Row Job run run_jobs run_all",
     "uvservo.study.execute": "Executor",
 }
-_WHERE = {name: module for module, names in _PUBLIC.items() for name in names.split()}
-
 __all__ = ["Row", "Job", "run", "run_jobs", "run_all", "Executor"]
 
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'uvservo.study' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # looked up once
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_WHERE})
+__getattr__, __dir__ = lazy_names("uvservo.study", _PUBLIC, globals())
